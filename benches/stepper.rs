@@ -18,7 +18,7 @@ fn run(steps: u64, settings: &Settings, comm: f64) -> (f64, f64) {
     let (cr, sr) = ((w * comm).cos(), (w * comm).sin());
     let (mut sn, mut cs) = (0.0_f64, 1.0_f64);
     for i in 0..n_comm {
-        let inp = Input { x: [2e-4 * sn, 0.0], dx: [2e-4 * w * cs, 0.0] };
+        let inp = Input { x: [2e-4 * sn, 0.0], dx: [2e-4 * w * cs, 0.0], ddx: [0.0; 2] };
         (sn, cs) = (sn * cr + cs * sr, cs * cr - sn * sr);
         // absolute communication points, as a master computes them (t0 + k H)
         acc += iso.step_to((i + 1) as f64 * comm, black_box(&inp)).unwrap().f2;

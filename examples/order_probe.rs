@@ -21,7 +21,7 @@ fn main() {
             for i in 0..n {
                 let (ta, tb) = (ts[i], ts[i + 1]);
                 let x = x1.value(ta);
-                let o = iso.step_to(tb, &Input { x: [x, 0.0], dx: [(x1.value(tb) - x) / h, 0.0] }).unwrap();
+                let o = iso.step_to(tb, &Input { x: [x, 0.0], dx: [(x1.value(tb) - x) / h, 0.0], ddx: [0.0; 2] }).unwrap();
                 let d = (o.f2 - ex[i + 1].f2).abs();
                 if d > e { e = d; tmax = tb; }
                 ey = ey.max((o.y - ex[i+1].y).abs());

@@ -39,7 +39,7 @@ fn main() {
             let (ta, tb) = (ts[i], ts[i + 1]);
             let x = [x1.value(ta), x2.value(ta)];
             let dx = [(x1.value(tb) - x[0]) / h, (x2.value(tb) - x[1]) / h];
-            let o = iso.step_to(tb, &Input { x, dx }).unwrap();
+            let o = iso.step_to(tb, &Input { x, dx, ddx: [0.0; 2] }).unwrap();
             let d = (o.f1 - ex[i + 1].f1).abs().max((o.f2 - ex[i + 1].f2).abs());
             if d > e {
                 e = d;

@@ -11,7 +11,7 @@ fn main() {
     let (mut sn, mut cs) = (0.0_f64, 1.0_f64);
     let mut acc = 0.0;
     for i in 0..n {
-        let inp = Input { x: [2e-4 * sn, 0.0], dx: [2e-4 * w * cs, 0.0] };
+        let inp = Input { x: [2e-4 * sn, 0.0], dx: [2e-4 * w * cs, 0.0], ddx: [0.0; 2] };
         (sn, cs) = (sn * cr + cs * sr, cs * cr - sn * sr);
         acc += iso.step_to((i + 1) as f64 * s.max_step, &inp).unwrap().f2;
     }

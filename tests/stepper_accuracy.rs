@@ -35,7 +35,7 @@ fn simulate_with(case: &Case, settings: &Settings, times: &[f64], slope: Slope) 
             Slope::Secant => [(x1.value(tb) - x[0]) / (tb - ta), (x2.value(tb) - x[1]) / (tb - ta)],
             Slope::Exact => [x1.derivative(ta), x2.derivative(ta)],
         };
-        out.push(iso.step_to(tb, &Input { x, dx }).unwrap());
+        out.push(iso.step_to(tb, &Input { x, dx, ddx: [0.0; 2] }).unwrap());
     }
     out
 }
@@ -133,7 +133,7 @@ fn irregular_communication_steps_match_regular_ones() {
             for &t in &pts {
                 let tc = iso.time();
                 let x = [xa[0] + dx[0] * (tc - ta), xa[1] + dx[1] * (tc - ta)];
-                let o = iso.step_to(t, &Input { x, dx }).unwrap();
+                let o = iso.step_to(t, &Input { x, dx, ddx: [0.0; 2] }).unwrap();
                 times.push(t);
                 outs.push(o);
             }
@@ -199,7 +199,7 @@ fn deterministic_and_state_is_a_plain_value() {
     assert!(a.iter().zip(&b).all(|(x, y)| x.f1.to_bits() == y.f1.to_bits() && x.f2.to_bits() == y.f2.to_bits()));
     // pause at mid-time, serialize, restore, resume: bit-identical
     let mut iso = Isolator::new(&case.params, &s, 0.0, 0.0, 0.0).unwrap();
-    let inp = |t: f64| Input { x: [case.x1.value(t), 0.0], dx: [case.x1.derivative(t), 0.0] };
+    let inp = |t: f64| Input { x: [case.x1.value(t), 0.0], dx: [case.x1.derivative(t), 0.0], ddx: [0.0; 2] };
     for k in 0..500 {
         iso.step_to((k + 1) as f64 * 1.3e-5, &inp(k as f64 * 1.3e-5)).unwrap();
     }

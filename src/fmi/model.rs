@@ -365,7 +365,7 @@ impl Model {
             .isolator
             .as_mut()
             .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
-        let input = Input { x: self.x, dx: self.dx };
+        let input = Input { x: self.x, dx: self.dx, ddx: [0.0; 2] };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error

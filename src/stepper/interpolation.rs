@@ -11,6 +11,31 @@ pub fn lagrange(v: &[f64], u: f64) -> f64 {
         .sum()
 }
 
+/// First and second derivatives at u of the Lagrange polynomial through `(j, v[j])`.
+pub fn lagrange_derivatives(v: &[f64], u: f64) -> (f64, f64) {
+    let m = v.len();
+    let mut d1 = 0.0;
+    let mut d2 = 0.0;
+    for j in 0..m {
+        let den: f64 = (0..m).filter(|&k| k != j).map(|k| j as f64 - k as f64).product();
+        // l_j(u) = prod_{k != j} (u - k) / den: its derivatives by the product rule
+        let others: Vec<usize> = (0..m).filter(|&k| k != j).collect();
+        let mut s1 = 0.0;
+        let mut s2 = 0.0;
+        for (a, &ka) in others.iter().enumerate() {
+            let p1: f64 = others.iter().filter(|&&k| k != ka).map(|&k| u - k as f64).product();
+            s1 += p1;
+            for &kb in &others[a + 1..] {
+                let p2: f64 = others.iter().filter(|&&k| k != ka && k != kb).map(|&k| u - k as f64).product();
+                s2 += 2.0 * p2;
+            }
+        }
+        d1 += v[j] * s1 / den;
+        d2 += v[j] * s2 / den;
+    }
+    (d1, d2)
+}
+
 /// Gaussian elimination with partial pivoting on an `m x m` system (augmented column 3);
 /// None when it is (numerically) singular.
 pub fn solve_small(a: &mut [[f64; 4]; 3], m: usize) -> Option<[f64; 3]> {

@@ -23,7 +23,7 @@
 //! uses the master's own samples and `outputs_with` is the true direct feedthrough. Grid
 //! times are `t0 + n h` from integers, so nothing accumulates.
 
-use super::interpolation::{lagrange, solve_small};
+use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
@@ -122,11 +122,14 @@ impl Settings {
     }
 }
 
-/// Sleeve displacements at the start of a step and their time derivatives.
+/// Sleeve displacements at the start of a step and their first and second time
+/// derivatives: over the step the inputs are the Taylor polynomial
+/// `x(t) = x + dx (t - t_s) + ddx (t - t_s)^2 / 2` (held inputs: `dx = ddx = 0`).
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct Input {
     pub x: [f64; 2],
     pub dx: [f64; 2],
+    pub ddx: [f64; 2],
 }
 
 /// Forces on the sleeves and displacement of the internal mass.
@@ -288,6 +291,10 @@ pub struct IsolatorState {
     /// continued along their derivatives; committed at the next step with the inputs the
     /// master gives for this instant (re-solved if they differ)
     pending: Option<Level>,
+    /// when the current time lies between grid nodes: the provisional level n+1 (solved with
+    /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
+    /// current time between nodes n and n+1; the current outputs are its dense output
+    between: Option<(Level, f64)>,
     mem: [ElementMemory; 2],
 }
 
@@ -375,6 +382,7 @@ impl Isolator {
             outs: [rest; 3],
             cur: rest,
             pending: None,
+            between: None,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         Ok(Isolator { st, kernel })
@@ -406,19 +414,115 @@ impl Isolator {
         self.st.cur
     }
     /// Outputs at the current time with the inputs changed to `x` right now (direct
-    /// feedthrough). At a grid node this is the node's level solved with `x`, exactly what
-    /// the next step will commit; between nodes (and at the start time, where the history is
-    /// the equilibrium) the elastic part responds at once (`F1 -= k1 dx1`, `F2 -= k2 dx2`)
-    /// and the rest follows in the next step.
+    /// feedthrough, history fixed; the input derivatives stay as they are). At a grid node
+    /// this is the node's level solved with `x`, exactly what the next step will commit.
+    /// Between nodes the outputs are the dense output through the provisional level n+1,
+    /// whose inputs `x + dx (t_{n+1} - t)` move with `x`: the same level re-solved. At the
+    /// start time (the history is the equilibrium) the elastic part responds at once
+    /// (`F1 -= k1 dx1`, `F2 -= k2 dx2`) and the rest follows in the next step.
+    /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
             return if p.x == x { p.out } else { self.resolve(p, x).out };
         }
+        let d = [x[0] - self.st.x_now[0], x[1] - self.st.x_now[1]];
+        if let Some((prov, s)) = &self.st.between {
+            if d == [0.0, 0.0] {
+                return self.st.cur;
+            }
+            let moved = self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]);
+            return self.dense_output(moved.out, *s);
+        }
         let p = &self.st.params;
         let mut o = self.st.cur;
-        o.f1 -= p.k1 * (x[0] - self.st.x_now[0]);
-        o.f2 -= p.k2 * (x[1] - self.st.x_now[1]);
+        o.f1 -= p.k1 * d[0];
+        o.f2 -= p.k2 * d[1];
         o
+    }
+
+    /// The direct feedthrough at the current time: `J[r][j] = d out_r / d x_j` with
+    /// `out = (F1, F2, y)`, the exact slope of [`Isolator::outputs_with`] (history fixed).
+    ///
+    /// At a grid node (the regular case: every communication point of a master whose points
+    /// are multiples of the internal step) the level is affine in its inputs,
+    /// `dy = sum_j (dy/dx_j) dx_j`, `dF_i = (k_i + c_i h^{-a_i} W_i)(dy - dx_i)` with `W_i` the
+    /// weight of the unknown in the convolution quadrature: the interface stiffness a master
+    /// sees over the next step of the same size. Between nodes the same level enters through
+    /// the dense-output weight of node n+1; at the start time only the springs respond.
+    pub fn feedthrough(&self) -> [[f64; 2]; 3] {
+        let level_slope = |l: &Level, j: usize| -> Outputs {
+            let dy = l.dydx[j];
+            let e = |i: usize| if i == j { 1.0 } else { 0.0 };
+            Outputs { f1: l.kal[0] * (dy - e(0)), f2: l.kal[1] * (dy - e(1)), y: dy }
+        };
+        let mut jac = [[0.0; 2]; 3];
+        for j in 0..2 {
+            let col = if let Some(p) = &self.st.pending {
+                level_slope(p, j)
+            } else if let Some((prov, s)) = &self.st.between {
+                // the dense output is affine in the level n+1: its slope is the difference of
+                // two evaluations (exact up to rounding)
+                let ds = level_slope(prov, j);
+                let moved = Outputs { f1: prov.out.f1 + ds.f1, f2: prov.out.f2 + ds.f2, y: prov.out.y + ds.y };
+                let a = self.dense_output(moved, *s);
+                let b = self.dense_output(prov.out, *s);
+                Outputs { f1: a.f1 - b.f1, f2: a.f2 - b.f2, y: a.y - b.y }
+            } else {
+                let p = &self.st.params;
+                Outputs { f1: if j == 0 { -p.k1 } else { 0.0 }, f2: if j == 1 { -p.k2 } else { 0.0 }, y: 0.0 }
+            };
+            jac[0][j] = col.f1;
+            jac[1][j] = col.f2;
+            jac[2][j] = col.y;
+        }
+        jac
+    }
+
+    /// First and second time derivatives of the outputs `(F1, F2, y)` at the current time:
+    /// the derivatives of the interpolation polynomial through the last grid levels (up to
+    /// four: levels n-2..n and the pending or provisional level n+1) at the current time.
+    /// Third order in h for the first derivative where the solution is smooth; just after a
+    /// kink of the inputs (t0 included) the forces grow like `t^{1-a}` and the values are
+    /// those of the polynomial through the kink.
+    pub fn output_derivatives(&self) -> [Outputs; 2] {
+        self.output_derivatives_with(self.st.x_now)
+    }
+
+    /// [`Isolator::output_derivatives`] with the inputs changed to `x` right now (as
+    /// [`Isolator::outputs_with`]).
+    pub fn output_derivatives_with(&self, x: [f64; 2]) -> [Outputs; 2] {
+        let st = &self.st;
+        let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
+        let (next, u_rel) = match (&st.pending, &st.between) {
+            (Some(p), _) => (Some(self.resolve(p, x).out), 1.0),
+            (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
+            _ => (None, 0.0),
+        };
+        // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
+        let committed = (st.n.min(2) + 1) as usize;
+        let mut pts: [Outputs; 4] = [Outputs::default(); 4];
+        let mut m = 0;
+        for q in &st.outs[3 - committed..] {
+            pts[m] = *q;
+            m += 1;
+        }
+        if let Some(nx) = next {
+            pts[m] = nx;
+            m += 1;
+        }
+        if m < 2 {
+            return [Outputs::default(); 2];
+        }
+        // position of the current time on the node axis 0..m-1
+        let u = if next.is_some() { (m - 2) as f64 + u_rel } else { (m - 1) as f64 };
+        let h = st.h;
+        let d = |g: fn(&Outputs) -> f64| {
+            let v: Vec<f64> = pts[..m].iter().map(g).collect();
+            let (d1, d2) = lagrange_derivatives(&v, u);
+            (d1 / h, d2 / (h * h))
+        };
+        let (f1, f2, y) = (d(|q| q.f1), d(|q| q.f2), d(|q| q.y));
+        [Outputs { f1: f1.0, f2: f2.0, y: y.0 }, Outputs { f1: f1.1, f2: f2.1, y: y.1 }]
     }
 
     /// Bytes of state of this instance (inline + heap, tables included).
@@ -682,7 +786,14 @@ impl Isolator {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::Step { dt, reason: "the step size must be finite and > 0".into() });
         }
-        for (name, v) in [("x1", input.x[0]), ("x2", input.x[1]), ("der(x1)", input.dx[0]), ("der(x2)", input.dx[1])] {
+        for (name, v) in [
+            ("x1", input.x[0]),
+            ("x2", input.x[1]),
+            ("der(x1)", input.dx[0]),
+            ("der(x2)", input.dx[1]),
+            ("der(x1, 2)", input.ddx[0]),
+            ("der(x2, 2)", input.ddx[1]),
+        ] {
             check_finite(name, v)?;
         }
         // every check before any change of the state: a rejected step leaves it as it was
@@ -709,13 +820,20 @@ impl Isolator {
             let lvl = if p.x == input.x { p } else { self.resolve(&p, input.x) };
             self.commit(lvl);
         }
-        let xin = |t: f64| [input.x[0] + input.dx[0] * (t - t_start), input.x[1] + input.dx[1] * (t - t_start)];
+        let xin = |t: f64| {
+            let tau = t - t_start;
+            [
+                input.x[0] + tau * (input.dx[0] + 0.5 * tau * input.ddx[0]),
+                input.x[1] + tau * (input.dx[1] + 0.5 * tau * input.ddx[1]),
+            ]
+        };
         let on_grid = t_end - self.grid_time(n_end) <= tol;
         let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
         while self.st.n < last_commit {
             let lvl = self.solve(xin(self.grid_time(self.st.n + 1)));
             self.commit(lvl);
         }
+        self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
             let lvl = self.solve(xin(self.grid_time(n_end)));
             self.st.pending = Some(lvl);
@@ -724,7 +842,9 @@ impl Isolator {
             self.st.outs[2]
         } else {
             let prov = self.solve(xin(self.grid_time(self.st.n + 1)));
-            self.dense_output(prov.out, (t_end - self.grid_time(self.st.n)) / h)
+            let s = (t_end - self.grid_time(self.st.n)) / h;
+            self.st.between = Some((prov, s));
+            self.dense_output(prov.out, s)
         };
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
@@ -769,6 +889,79 @@ mod tests {
         }
     }
 
+    /// The reported feedthrough is the slope of `outputs_with`, on a grid node, between
+    /// nodes and at the start time; central differences of an affine map agree to rounding.
+    #[test]
+    fn feedthrough_is_the_slope_of_outputs_with() {
+        let p = Params::default();
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let w = 2.0 * std::f64::consts::PI * 550.0;
+        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 1e-4 * (0.3 * w * t).sin()], dx: [2e-4 * w * (w * t).cos(), 0.3e-4 * w * (0.3 * w * t).cos()], ..Input::default() };
+        let check = |iso: &Isolator, what: &str| {
+            let jac = iso.feedthrough();
+            let x = iso.st.x_now;
+            for j in 0..2 {
+                let dlt = 1e-7;
+                let mut xp = x;
+                xp[j] += dlt;
+                let mut xm = x;
+                xm[j] -= dlt;
+                let (op, om) = (iso.outputs_with(xp), iso.outputs_with(xm));
+                let fd = [(op.f1 - om.f1) / (2.0 * dlt), (op.f2 - om.f2) / (2.0 * dlt), (op.y - om.y) / (2.0 * dlt)];
+                for r in 0..3 {
+                    let scale = jac[r][0].abs().max(jac[r][1].abs()).max(1e-300);
+                    let rel = (fd[r] - jac[r][j]).abs() / scale;
+                    assert!(rel <= 1e-8, "{what}: J[{r}][{j}] = {:e}, finite difference {:e} ({rel:e})", jac[r][j], fd[r]);
+                }
+            }
+            jac
+        };
+        let j0 = check(&iso, "start");
+        assert_eq!(j0[0][0], -p.k1);
+        let h = 1e-5;
+        for n in 1..=300u64 {
+            iso.step_to(n as f64 * h, &inp((n - 1) as f64 * h)).unwrap();
+        }
+        let on = check(&iso, "grid node");
+        // |dF1/dx1| is the spring plus the fractional element's weight of the unknown
+        assert!(on[0][0] < -p.k1 && on[0][0] > -10.0 * p.k1, "{:e}", on[0][0]);
+        iso.step_to(300.5 * h, &inp(300.0 * h)).unwrap();
+        check(&iso, "between nodes");
+    }
+
+    /// `output_derivatives` against central differences in time of the outputs of a run at
+    /// a 100x finer communication step (550 Hz sine on x1).
+    #[test]
+    fn output_derivatives_match_differences_in_time() {
+        let p = Params::default();
+        let w = 2.0 * std::f64::consts::PI * 550.0;
+        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 0.0], dx: [2e-4 * w * (w * t).cos(), 0.0], ..Input::default() };
+        let h = 1e-5;
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let mut outs = vec![iso.outputs()];
+        let mut ders = vec![];
+        for n in 1..=1000u64 {
+            iso.step_to(n as f64 * h, &inp((n - 1) as f64 * h)).unwrap();
+            // the master's own sample at the point (what fmi2SetReal gives before fmi2GetReal)
+            let x = inp(n as f64 * h).x;
+            outs.push(iso.outputs_with(x));
+            ders.push(iso.output_derivatives_with(x));
+        }
+        let (mut worst1, mut worst2, mut s1, mut s2): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+        for n in 100..999usize {
+            let c1 = (outs[n + 1].f1 - outs[n - 1].f1) / (2.0 * h);
+            let c2 = (outs[n + 1].f1 - 2.0 * outs[n].f1 + outs[n - 1].f1) / (h * h);
+            worst1 = worst1.max((ders[n - 1][0].f1 - c1).abs());
+            worst2 = worst2.max((ders[n - 1][1].f1 - c2).abs());
+            s1 = s1.max(c1.abs());
+            s2 = s2.max(c2.abs());
+        }
+        println!("dF1/dt vs central difference: {:.2e} relative; d2F1/dt2: {:.2e}", worst1 / s1, worst2 / s2);
+        // central differences themselves are off by (w h)^2/6 = 2e-4 (first) and /12 (second)
+        assert!(worst1 / s1 <= 1e-3, "{:e}", worst1 / s1);
+        assert!(worst2 / s2 <= 1e-2, "{:e}", worst2 / s2);
+    }
+
     #[test]
     fn settings_errors_name_the_setting() {
         let p = Params::default();
@@ -787,7 +980,7 @@ mod tests {
         assert!(matches!(Isolator::new(&bad, &Settings::default(), 0.0, 0.0, 0.0), Err(Error::Param(_))));
         let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
         assert!(iso.step(-1.0, &Input::default()).is_err());
-        assert!(iso.step(1e-5, &Input { x: [f64::NAN, 0.0], dx: [0.0; 2] }).is_err());
+        assert!(iso.step(1e-5, &Input { x: [f64::NAN, 0.0], ..Input::default() }).is_err());
         // the instance stays usable after rejected calls
         assert!(iso.step(1e-5, &Input::default()).is_ok());
     }
@@ -800,7 +993,7 @@ mod tests {
         assert!((o.f1 - p.k0() * (-2e-3 - 1e-3)).abs() < 1e-9);
         assert!((o.f1 + o.f2).abs() < 1e-9);
         // held inputs at equilibrium: nothing moves
-        let inp = Input { x: [1e-3, -2e-3], dx: [0.0; 2] };
+        let inp = Input { x: [1e-3, -2e-3], ..Input::default() };
         for k in 1..=10_000u64 {
             iso.step_to(0.5 + k as f64 * 1e-5, &inp).unwrap();
         }
