@@ -31,7 +31,7 @@ use super::weights::WeightRecursion;
 use crate::special::gamma;
 use crate::error::Error;
 use crate::params::Params;
-use crate::tolerances::GRID_SNAP;
+use crate::tolerances::{GRID_SNAP, GRID_SNAP_MAX, GRID_SNAP_TIME_REL};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -56,8 +56,19 @@ const _: () = assert!(RECENT % LANES == 0);
 /// Number of steps over which the starting correction is applied (it decays like n^{-1-a}).
 pub const CORRECTION_LEN: usize = 1024;
 
-/// Largest design horizon of the compressed memory [internal steps].
+/// Largest design horizon of the compressed memory [steps of max_step]: the far-history
+/// modes grow like the logarithm of the horizon (70 modes per element at 1e9 steps); 1e15
+/// keeps the trapezoid nodes in ln x inside the double range with room to spare.
 pub const MAX_HORIZON_STEPS: f64 = 1e15;
+
+/// Stability and resolution bound of the mass integration: `h omega_max <= STABLE_OMEGA_H`
+/// (Numerov is stable up to `(omega h)^2 < 6`; 1 keeps the stiffest discrete mode resolved,
+/// which the accuracy near kinks needs).
+pub const STABLE_OMEGA_H: f64 = 1.0;
+
+/// Largest number of internal steps per max_step (1e9: beyond, the parameters describe a
+/// mode faster than any double-precision time grid can follow).
+pub const MAX_SUBSTEPS: u64 = 1_000_000_000;
 
 /// Number of levels that get the start-up weights of the mass integration.
 pub const START_LEN: u64 = 16;
@@ -89,36 +100,63 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Checks the settings against the parameters: `max_step` finite and > 0 and inside the
-    /// stability/accuracy bound `h * omega_max <= 1`, where `omega_max^2 = (k1 + k2 +
-    /// sum ci (delta(-1)/h)^ai)/m` is the stiffest discrete mode (Numerov is stable up to
-    /// `(omega h)^2 < 6`); `horizon_steps` finite and >= 1e3.
+    /// Checks the settings: `max_step` finite and > 0, `horizon_steps` finite in
+    /// `[1e3, MAX_HORIZON_STEPS]`. Every valid parameter set runs with every valid
+    /// `max_step`: where the mass integration needs a shorter step, the stepper takes
+    /// [`Settings::substeps`] internal steps per `max_step`.
     pub fn validate(&self, p: &Params) -> Result<(), Error> {
         p.validate()?;
         let h = self.max_step;
         if !(h.is_finite() && h > 0.0) {
             return Err(Error::Setting { name: "max_step", value: h, allowed: "finite max_step > 0 [s]" });
         }
-        // delta_p(-1): the largest value of the BDF symbol on the unit circle
-        let d_nyq = |a: f64| -> f64 {
-            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
-        };
-        let w2 = (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m;
-        if !(w2 * h * h <= 1.0) {
-            return Err(Error::Setting {
-                name: "max_step",
-                value: h,
-                allowed: "max_step * omega_max <= 1 with omega_max^2 = (k1 + k2 + c1 (10.7/h)^alpha1 + c2 (10.7/h)^alpha2)/m (stability of the mass integration)",
-            });
-        }
         if !(self.horizon_steps.is_finite() && self.horizon_steps >= 1e3 && self.horizon_steps <= MAX_HORIZON_STEPS) {
             return Err(Error::Setting {
                 name: "horizon_steps",
                 value: self.horizon_steps,
-                allowed: "1e3 <= horizon_steps <= 1e15 (number of internal steps)",
+                allowed: "1e3 <= horizon_steps <= 1e15 (number of steps of max_step)",
             });
         }
+        if !(h / self.substeps(p) as f64 > 0.0) {
+            return Err(Error::Setting { name: "max_step", value: h, allowed: "a step the internal grid can resolve" });
+        }
         Ok(())
+    }
+
+    /// Number of internal steps per `max_step`: the smallest `q` with
+    /// `(h omega_max)^2 <= STABLE_OMEGA_H^2` at `h = max_step / q`, where
+    /// `omega_max^2 = (k1 + k2 + sum_i c_i (delta_i(-1)/h)^a_i)/m` is the stiffest mode of the
+    /// discrete system (`delta_i(-1)` the BDF symbol at the Nyquist point, 25/3 for BDF4:
+    /// the largest `|s|` the convolution quadrature gives `s^a`). Numerov is stable for
+    /// `(omega h)^2 < 6`; the bound keeps a margin and the stiff mode resolved.
+    pub fn substeps(&self, p: &Params) -> u64 {
+        let d_nyq = |a: f64| -> f64 {
+            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
+        };
+        let omega_h2 = |h: f64| {
+            h * h * (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m
+        };
+        let lim = STABLE_OMEGA_H * STABLE_OMEGA_H;
+        let mut q = 1u64;
+        // omega_h2 grows at least like h^(2 - max a) > h^1: a geometric search, then exact
+        while !(omega_h2(self.max_step / q as f64) <= lim) && q < MAX_SUBSTEPS {
+            q = (q * 2).min(MAX_SUBSTEPS);
+        }
+        let mut lo = q / 2;
+        while lo + 1 < q {
+            let mid = (lo + q) / 2;
+            if omega_h2(self.max_step / mid as f64) <= lim {
+                q = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        q
+    }
+
+    /// The internal grid step: `max_step / substeps`.
+    pub fn internal_step(&self, p: &Params) -> f64 {
+        self.max_step / self.substeps(p) as f64
     }
 }
 
@@ -140,15 +178,17 @@ pub struct Outputs {
     pub y: f64,
 }
 
-/// Immutable tables of one fractional element.
+/// Immutable tables of one fractional element: they depend only on the order `a` and the
+/// design horizon, so instances with equal orders and horizons share them (`shared_kernel`).
 #[derive(Debug)]
 struct ElementKernel {
-    k: f64,
     a: f64,
     /// BDF order of the convolution quadrature (`bdf_order`)
     order: usize,
     /// `omega_0 ..= omega_L`
     w: Vec<f64>,
+    /// `omega_0 ..= omega_{MAX_CORRECTED_LEVELS}` (the interval responses)
+    w_long: Vec<f64>,
     /// starting weights `(W_{n,1}, W_{n,2})` on `(v_1, v_2)` (n = 1..=CORRECTION_LEN at
     /// index n-1), dimensionless
     corr: Vec<[f64; 2]>,
@@ -161,10 +201,10 @@ struct ElementKernel {
 }
 
 impl ElementKernel {
-    fn new(k: f64, a: f64, horizon: f64) -> Self {
+    fn new(a: f64, horizon: f64) -> Self {
         let order = bdf_order(a);
         let mut rec = WeightRecursion::new(a, order);
-        rec.extend_to(RECENT.max(CORRECTION_LEN));
+        rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
         let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
         let modes = far_modes(a, order, RECENT, horizon);
         let mut far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
@@ -174,14 +214,44 @@ impl ElementKernel {
             far_c.push(0.0);
             far_d.push(1.0);
         }
-        ElementKernel { k, a, order, w: rec.w[..=RECENT].to_vec(), corr, far_c, far_d, simd: detect_simd() }
+        ElementKernel {
+            a,
+            order,
+            w: rec.w[..=RECENT].to_vec(),
+            w_long: rec.w[..=MAX_CORRECTED_LEVELS].to_vec(),
+            corr,
+            far_c,
+            far_d,
+            simd: detect_simd(),
+        }
     }
+}
+
+/// The tables for order `a` and design horizon `horizon` [internal steps], shared between
+/// all live instances that use the same pair (weights and modes are immutable; building them
+/// costs ~0.1 ms and ~13 kB per element). The cache holds weak references, so tables are
+/// freed with the last instance that uses them.
+fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+    use std::sync::{Mutex, Weak};
+    type Cache = Vec<((u64, u64), Weak<ElementKernel>)>;
+    static CACHE: Mutex<Cache> = Mutex::new(Vec::new());
+    let key = (a.to_bits(), horizon.to_bits());
+    // a poisoned lock only means another thread panicked while holding it; the cache is a
+    // plain list of weak references and stays consistent
+    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    cache.retain(|(_, w)| w.strong_count() > 0);
+    if let Some(k) = cache.iter().find(|(k, _)| *k == key).and_then(|(_, w)| w.upgrade()) {
+        return k;
+    }
+    let k = Arc::new(ElementKernel::new(a, horizon));
+    cache.push((key, Arc::downgrade(&k)));
+    k
 }
 
 /// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
 #[derive(Debug)]
 struct Kernel {
-    el: [ElementKernel; 2],
+    el: [Arc<ElementKernel>; 2],
 }
 
 /// History of `v = u - u(t0)` for one element.
@@ -243,6 +313,24 @@ impl ElementMemory {
     }
 }
 
+/// What a level's solve needs besides its inputs: a copy of the state's fields, or (for
+/// `interval_response`) their changes.
+#[derive(Clone, Copy, Debug, Default)]
+struct LevelContext {
+    /// `sum_{j>=1} omega_{i,j} v_{i,level-j}`: the convolution of element i over the stored history
+    history: [f64; 2],
+    /// `v_i` at levels 1 and 2 (the values the starting weights act on)
+    v12: [[f64; 2]; 2],
+    /// `y_n, y_{n-1}`
+    y: [f64; 2],
+    /// `f_n, f_{n-1}` (f = F1 + F2)
+    f: [f64; 2],
+    /// f at level 1
+    f_first: f64,
+    /// `u_i(t0) = y0 - x_i(t0)`
+    u0: [f64; 2],
+}
+
 /// One solved grid level.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 struct Level {
@@ -253,7 +341,7 @@ struct Level {
     out: Outputs,
     /// d y / d x_i at this level (the level is affine in its inputs)
     dydx: [f64; 2],
-    /// k_i + alpha_i: d F_i / d (y - x_i)
+    /// `k_i + W_i` (spring plus the weight of the unknown in the quadrature): d F_i / d (y - x_i)
     kal: [f64; 2],
 }
 
@@ -295,8 +383,50 @@ pub struct IsolatorState {
     /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
     /// current time between nodes n and n+1; the current outputs are its dense output
     between: Option<(Level, f64)>,
+    /// the last communication interval when it holds several internal levels: corrected to
+    /// the master's next sample by [`Isolator::correct_interval`]
+    interval: Option<Interval>,
     mem: [ElementMemory; 2],
 }
+
+/// A communication interval of several internal levels that ends on a grid node (the
+/// pending level): its levels were solved with the inputs continued from the interval's
+/// start along the Taylor polynomial of the sample there, and they move with the master's
+/// value at the end (see [`Isolator::interval_response`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct Interval {
+    /// the last level before the interval (the interval holds levels n_start+1 ..= n+1)
+    n_start: u64,
+    /// start time of the interval and the master's sample there
+    t_a: f64,
+    input: Input,
+    /// the inputs at the end that the provisional levels assumed
+    x_end: [f64; 2],
+}
+
+/// The response of every level of an interval to a unit mismatch `e_c` of input c at its
+/// end (derived from the parameters, the grid and the interval's position; never serialized).
+#[derive(Clone, Debug, PartialEq)]
+struct IntervalResponse {
+    /// what it was computed for: number of levels, exponent of the input shape, and (for
+    /// intervals after the start-up, which all have the same response) None, else n_start
+    key: (usize, i32, Option<u64>),
+    /// per level j and input c: change of v_i (element i), of y, of f = F1 + F2 and of F_i
+    dv: Vec<[[f64; 2]; 2]>,
+    dy: Vec<[f64; 2]>,
+    df: Vec<[f64; 2]>,
+    dfo: Vec<[[f64; 2]; 2]>,
+    /// for intervals longer than the exact recent window: change of the far-history modes
+    /// (per element, per mode, per input) and of their sum `far`
+    dmodes: [Vec<[f64; 2]>; 2],
+    dfar: [[f64; 2]; 2],
+}
+
+/// Largest number of internal levels of one communication interval that are corrected to
+/// the master's next sample (communication steps up to 256 internal steps); longer intervals
+/// keep the Taylor continuation of the sample at their start. The response of an interval
+/// costs O(M^2) to build (once per length after the start-up) and O(M + modes) to apply.
+pub const MAX_CORRECTED_LEVELS: usize = 256;
 
 /// The stepper: parameters, settings and state of one bushing. A plain value: `Clone`,
 /// serde (`IsolatorState` plus tables rebuilt on load), deterministic.
@@ -305,6 +435,11 @@ pub struct IsolatorState {
 pub struct Isolator {
     st: IsolatorState,
     kernel: Arc<Kernel>,
+    /// the response of the interval `st.interval` (rebuilt from it on restore)
+    resp: Option<Arc<IntervalResponse>>,
+    /// the response of intervals after the start-up, which depends only on their length:
+    /// computed once, shared by every such interval
+    steady: Option<Arc<IntervalResponse>>,
 }
 
 impl PartialEq for Isolator {
@@ -330,17 +465,35 @@ impl TryFrom<IsolatorState> for Isolator {
                 return Err(Error::Setting { name: "state", value: f64::NAN, allowed: "a state written by this version of the stepper" });
             }
         }
-        Ok(Isolator { st, kernel })
+        let mut iso = Isolator { st, kernel, resp: None, steady: None };
+        if let Some(iv) = iso.st.interval {
+            iso.resp = Some(iso.response_for(&iv));
+        }
+        Ok(iso)
     }
 }
 
 fn build_kernel(p: &Params, s: &Settings) -> Kernel {
-    Kernel {
-        el: [
-            ElementKernel::new(p.k1, p.alpha1, s.horizon_steps),
-            ElementKernel::new(p.k2, p.alpha2, s.horizon_steps),
-        ],
+    // the design horizon in internal steps: horizon_steps counts steps of max_step
+    let horizon = s.horizon_steps * s.substeps(p) as f64;
+    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)] }
+}
+
+/// The spring constant of element `i` (0: k1, 1: k2).
+fn spring(p: &Params, i: usize) -> f64 {
+    if i == 0 {
+        p.k1
+    } else {
+        p.k2
     }
+}
+
+/// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
+/// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
+/// (`GRID_SNAP_TIME_REL |t|`: `t += H` accumulated over many steps, `t0 + n H` at a large
+/// start time); capped at `GRID_SNAP_MAX h`, beyond which a point is genuinely between nodes.
+pub fn snap_tolerance(h: f64, t: f64) -> f64 {
+    (GRID_SNAP * h + GRID_SNAP_TIME_REL * t.abs()).min(GRID_SNAP_MAX * h)
 }
 
 fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
@@ -369,10 +522,10 @@ impl Isolator {
             params: *p,
             settings: *s,
             t0,
-            h: s.max_step,
+            h: s.internal_step(p),
             start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
             f_first: 0.0,
-            ch: [p.c1 * s.max_step.powf(-p.alpha1), p.c2 * s.max_step.powf(-p.alpha2)],
+            ch: [p.c1 * s.internal_step(p).powf(-p.alpha1), p.c2 * s.internal_step(p).powf(-p.alpha2)],
             n: 0,
             t: t0,
             x_now: [x1, x2],
@@ -383,9 +536,10 @@ impl Isolator {
             cur: rest,
             pending: None,
             between: None,
+            interval: None,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
-        Ok(Isolator { st, kernel })
+        Ok(Isolator { st, kernel, resp: None, steady: None })
     }
 
     /// Current time [s].
@@ -423,7 +577,7 @@ impl Isolator {
     /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
-            return if p.x == x { p.out } else { self.resolve(p, x).out };
+            return if p.x == x { p.out } else { self.pending_with(p, x).out };
         }
         let d = [x[0] - self.st.x_now[0], x[1] - self.st.x_now[1]];
         if let Some((prov, s)) = &self.st.between {
@@ -457,7 +611,10 @@ impl Isolator {
         };
         let mut jac = [[0.0; 2]; 3];
         for j in 0..2 {
-            let col = if let Some(p) = &self.st.pending {
+            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, &self.resp) {
+                let jl = (self.st.n - iv.n_start) as usize;
+                Outputs { f1: r.dfo[jl][0][j], f2: r.dfo[jl][1][j], y: r.dy[jl][j] }
+            } else if let Some(p) = &self.st.pending {
                 level_slope(p, j)
             } else if let Some((prov, s)) = &self.st.between {
                 // the dense output is affine in the level n+1: its slope is the difference of
@@ -494,7 +651,7 @@ impl Isolator {
         let st = &self.st;
         let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
         let (next, u_rel) = match (&st.pending, &st.between) {
-            (Some(p), _) => (Some(self.resolve(p, x).out), 1.0),
+            (Some(p), _) => (Some(self.pending_with(p, x).out), 1.0),
             (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
             _ => (None, 0.0),
         };
@@ -533,66 +690,104 @@ impl Isolator {
             .iter()
             .map(|m| 8 * (m.ring.capacity() + m.modes.capacity() + m.all.capacity() + m.all_w.capacity()))
             .sum();
-        let ker: usize = self.kernel.el.iter().map(|k| 8 * (k.w.capacity() + k.corr.capacity() + k.far_c.capacity() + k.far_d.capacity())).sum();
+        // tables shared with other instances count once per instance here (an upper bound)
+        let ker: usize = self
+            .kernel
+            .el
+            .iter()
+            .map(|k| std::mem::size_of::<ElementKernel>() + 8 * (k.w.capacity() + 2 * k.corr.capacity() + k.far_c.capacity() + k.far_d.capacity()))
+            .sum();
         std::mem::size_of::<Self>() + std::mem::size_of::<Kernel>() + mem + ker
     }
 
     /// Solves grid level n+1 with the inputs `x` at its time (does not change the state).
     fn solve(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
+        let memory = st.settings.memory;
+        let ctx = LevelContext {
+            history: [st.mem[0].history(&self.kernel.el[0], memory), st.mem[1].history(&self.kernel.el[1], memory)],
+            v12: [st.mem[0].v12, st.mem[1].v12],
+            y: st.y,
+            f: st.f,
+            f_first: st.f_first,
+            u0: st.u0,
+        };
+        self.solve_level(st.n + 1, x, &ctx)
+    }
+
+    /// Solves grid level `level` with the inputs `x` at its time and the context `c`.
+    ///
+    /// Element i: `F_i = k_i (y - x_i) + c_i D^{a_i} v_i` with `v_i = y - x_i - u0_i` (the
+    /// memory acts on the deviation from the initial equilibrium). The convolution quadrature
+    /// at this level is `c_i D^{a_i} v_i = W_i v_i + E_i`, where
+    /// - `W_i = c_i h^{-a_i} (omega_0 + S_{level,level})` is the weight of the unknown
+    ///   `v_i` (`S` the Lubich starting weight on it: levels 1 and 2 are themselves the
+    ///   starting values),
+    /// - `E_i = c_i h^{-a_i} (sum_{j>=1} omega_j v_{level-j} + S_{level,1} v_1 + S_{level,2} v_2)`
+    ///   the known part: history and the starting correction, which decays like
+    ///   `level^{-1-a}` and is dropped after CORRECTION_LEN levels (below 1e-12 there).
+    ///
+    /// So `F_i = (k_i + W_i) y + B_i` and the total `f = F1 + F2 = A y + B` is affine in the
+    /// unknown `y`. Numerov's step for `m y'' = -f`,
+    /// `m (y_{n+1} - 2 y_n + y_{n-1}) = -(h^2/12)(f_{n+1} + 10 f_n + f_{n-1}) - h^2 kappa_{n+1} f_1`
+    /// (`kappa` the start-up weights of `start_weight`, zero after START_LEN levels), gives
+    /// `y = (2 m y_n - m y_{n-1} - (h^2/12)(B + 10 f_n + f_{n-1}) - h^2 kappa f_1) / (m + (h^2/12) A)`.
+    /// Level 1 replaces Numerov (whose stencil would reach across t0 into the constant
+    /// history) by `y_1 = y_0 + h^2 int_0^1 (1-s) y''(s h) ds` with
+    /// `y'' = -(f_0 (1 - phi) + f_1 phi)/m`, `phi` the acceleration shape after the inputs'
+    /// kink at t0 (`start_shape`), `w = int (1-s) phi = start_weight(1)`:
+    /// `y_1 = (m y_0 - h^2 (w B + (1/2 - w) f_0)) / (m + h^2 w A)`.
+    ///
+    /// Everything is linear in `(x, c)` without a constant term, which `interval_response`
+    /// uses to get the levels' change for an input change from the same function.
+    fn solve_level(&self, level: u64, x: [f64; 2], c: &LevelContext) -> Level {
+        let st = &self.st;
         let p = &st.params;
-        let level = st.n + 1;
-        let mut a_coef = 0.0;
-        let mut b_coef = 0.0;
-        let mut parts = [(0.0, 0.0); 2];
+        let mut slope = 0.0; // A
+        let mut offset = 0.0; // B
+        let mut w_unknown = [0.0; 2]; // W_i
+        let mut known = [0.0; 2]; // E_i
         for i in 0..2 {
             let k = &self.kernel.el[i];
-            let m = &st.mem[i];
             let ch = st.ch[i];
-            let hist = m.history(k, st.settings.memory);
-            let mut alpha = ch * k.w[0];
-            let mut extra = ch * hist;
+            w_unknown[i] = ch * k.w[0];
+            known[i] = ch * c.history[i];
             if level as usize <= CORRECTION_LEN {
-                let [w1, w2] = k.corr[level as usize - 1];
+                let [s1, s2] = k.corr[level as usize - 1];
+                let [v1, v2] = c.v12[i];
                 match level {
-                    1 => alpha += ch * w1,
+                    1 => w_unknown[i] += ch * s1,
                     2 => {
-                        alpha += ch * w2;
-                        extra += ch * w1 * m.v12[0];
+                        w_unknown[i] += ch * s2;
+                        known[i] += ch * s1 * v1;
                     }
-                    _ => extra += ch * (w1 * m.v12[0] + w2 * m.v12[1]),
+                    _ => known[i] += ch * (s1 * v1 + s2 * v2),
                 }
             }
-            // v = y - x - u0 ;  F = k (y - x) + alpha v + extra
-            let base = x[i] + st.u0[i];
-            a_coef += k.k + alpha;
-            b_coef += -k.k * x[i] - alpha * base + extra;
-            parts[i] = (alpha, extra);
+            let ki = spring(p, i);
+            slope += ki + w_unknown[i];
+            offset += -ki * x[i] - w_unknown[i] * (x[i] + c.u0[i]) + known[i];
         }
         let hh = st.h * st.h;
         let m = p.m;
-        // y = (r - g0 B)/(m + g0 A): g0 = h^2 w_1 at level 1, h^2/12 after
-        let g0 = if level == 1 { hh * self.start_weight(1) } else { hh / 12.0 };
-        let y = if level == 1 {
-            // first step from rest (y' = 0, history constant): y_1 = y_0 + int_0^h (h-s) y'' ds
-            // with y'' = y''_1 phi(s/h) of the shape the inputs' kink at t0 gives (see
-            // `start_weight`), not Numerov's stencil, which would reach across t0 into the
-            // constant history and leave an O(h^2) global error
+        // the factor of f_{n+1} in the mass equation: y = (rest - g0 B)/(m + g0 A)
+        let (y, g0) = if level == 1 {
             let w = self.start_weight(1);
-            (m * st.y[0] - hh * (b_coef * w + st.f[0] * (0.5 - w))) / (m + hh * w * a_coef)
+            ((m * c.y[0] - hh * (w * offset + (0.5 - w) * c.f[0])) / (m + hh * w * slope), hh * w)
         } else {
             let h2 = hh / 12.0;
-            let kappa = if level <= START_LEN { self.start_weight(level) * st.f_first } else { 0.0 };
-            (2.0 * m * st.y[0] - m * st.y[1] - h2 * (b_coef + 10.0 * st.f[0] + st.f[1]) - hh * kappa) / (m + h2 * a_coef)
+            let kappa = if level <= START_LEN { self.start_weight(level) * c.f_first } else { 0.0 };
+            ((2.0 * m * c.y[0] - m * c.y[1] - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa) / (m + h2 * slope), h2)
         };
         let mut v = [0.0; 2];
-        let mut fo = [0.0; 2];
+        let mut force = [0.0; 2];
         for i in 0..2 {
-            v[i] = y - x[i] - st.u0[i];
-            fo[i] = self.kernel.el[i].k * (y - x[i]) + parts[i].0 * v[i] + parts[i].1;
+            v[i] = y - x[i] - c.u0[i];
+            force[i] = spring(p, i) * (y - x[i]) + w_unknown[i] * v[i] + known[i];
         }
-        let kal = [self.kernel.el[0].k + parts[0].0, self.kernel.el[1].k + parts[1].0];
-        Level { x, y, v, out: Outputs { f1: fo[0], f2: fo[1], y }, dydx: [g0 * kal[0] / (m + g0 * a_coef), g0 * kal[1] / (m + g0 * a_coef)], kal }
+        let kal = [p.k1 + w_unknown[0], p.k2 + w_unknown[1]];
+        let dydx = [g0 * kal[0] / (m + g0 * slope), g0 * kal[1] / (m + g0 * slope)];
+        Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx, kal }
     }
 
     /// The same level solved with other inputs `x`: the level is affine in x
@@ -626,6 +821,211 @@ impl Isolator {
             st.f_first = l.out.f1 + l.out.f2;
         }
         st.n = level;
+    }
+
+    /// The response of the levels of the communication interval just solved (levels
+    /// `n_start+1 ..= n+1`, the last one pending) to the master's value at its end.
+    ///
+    /// Input model: over `[t_a, t_b]` (`H = t_b - t_a`, `s = (t - t_a)/H`) the inputs are the
+    /// Taylor polynomial `T(t)` of the sample at `t_a` (value, derivative, and second
+    /// derivative when given) plus `e s^q`, where `e = x(t_b) - T(t_b)` is the mismatch at
+    /// the end and `q` = 2 (order-1 sample: the quadratic through `x_a, x'_a, x_b`) or 3
+    /// (order 2: the cubic through `x_a, x'_a, x''_a, x_b`). The end value is the master's
+    /// own sample, so nothing accumulates; an input that is linear over the interval (a ramp,
+    /// a kink at either end) is represented exactly, and a smooth one to `O(H^{q+1})`, so
+    /// sub-stepping loses nothing against one internal step per point.
+    ///
+    /// The provisional levels were solved with `e = 0`. The scheme is linear with the history
+    /// before the interval fixed, so the change of the levels for an input change `dx_j` at
+    /// the interval's nodes solves the same recurrences with zero history; for each level j
+    /// is [`Isolator::solve_level`] itself (linear without a constant term) applied to the
+    /// input change, with a context of the interval's own changes (history sums over them,
+    /// their values at levels 1 and 2 and f at level 1 when the interval is the first one,
+    /// the two-step state) and `u0 = 0`.
+    /// Solved once per input for `e_c = 1`: O(M^2) per interval of M levels. The interval is
+    /// shorter than the exact recent window, so the far-history modes have not seen it.
+    fn interval_response(&self, n_start: u64, m_lv: usize, t_a: f64, q: i32, key: (usize, i32, Option<u64>)) -> IntervalResponse {
+        let hc = self.grid_time(n_start + m_lv as u64) - t_a;
+        let mut iv = IntervalResponse {
+            key,
+            dv: vec![[[0.0; 2]; 2]; m_lv],
+            dy: vec![[0.0; 2]; m_lv],
+            df: vec![[0.0; 2]; m_lv],
+            dfo: vec![[[0.0; 2]; 2]; m_lv],
+            dmodes: [Vec::new(), Vec::new()],
+            dfar: [[0.0; 2]; 2],
+        };
+        for c in 0..2 {
+            for j in 0..m_lv {
+                let level = n_start + 1 + j as u64;
+                // on a node-aligned interval the position is exact (and so the response the
+                // same bits wherever the interval lies)
+                let s = if key.2.is_none() { (j + 1) as f64 / m_lv as f64 } else { (self.grid_time(level) - t_a) / hc };
+                let mut dx = [0.0; 2];
+                dx[c] = s.powi(q);
+                // the context of level j: changes of the interval's earlier levels, zero before
+                let before = |back: usize| j >= back;
+                let dv_at = |lv: u64, i: usize| if lv > n_start && lv < level { iv.dv[(lv - n_start - 1) as usize][i][c] } else { 0.0 };
+                let mut ctx = LevelContext::default();
+                for i in 0..2 {
+                    // exact weights for every lag (the solve itself uses the far-history modes
+                    // beyond RECENT: the same weights to ~5e-9)
+                    let w = &self.kernel.el[i].w_long;
+                    ctx.history[i] = (0..j).map(|l| w[j - l] * iv.dv[l][i][c]).sum();
+                    ctx.v12[i] = [dv_at(1, i), dv_at(2, i)];
+                }
+                if before(1) {
+                    ctx.y[0] = iv.dy[j - 1][c];
+                    ctx.f[0] = iv.df[j - 1][c];
+                }
+                if before(2) {
+                    ctx.y[1] = iv.dy[j - 2][c];
+                    ctx.f[1] = iv.df[j - 2][c];
+                }
+                if n_start == 0 && level > 1 {
+                    ctx.f_first = iv.df[0][c];
+                }
+                let d = self.solve_level(level, dx, &ctx);
+                iv.dy[j][c] = d.y;
+                iv.df[j][c] = d.out.f1 + d.out.f2;
+                iv.dv[j][0][c] = d.v[0];
+                iv.dv[j][1][c] = d.v[1];
+                iv.dfo[j][0][c] = d.out.f1;
+                iv.dfo[j][1][c] = d.out.f2;
+            }
+        }
+        // levels l of the interval pushed out of the recent window by the end (the pushes of
+        // levels up to n = n_start + M - 1 drop v_{n-L} and older) entered the modes
+        // `N_k <- (1 - d_k) N_k + v`: `dN_k = sum_l dv_l (1 - d_k)^(n - L - l)`
+        let n_end = n_start + m_lv as u64 - 1;
+        if self.st.settings.memory == Memory::Compressed && n_end >= n_start + 1 + RECENT as u64 {
+            for i in 0..2 {
+                let k = &self.kernel.el[i];
+                let mut dm = vec![[0.0; 2]; k.far_d.len()];
+                for (mi, d) in k.far_d.iter().enumerate() {
+                    let r = 1.0 - d;
+                    for c in 0..2 {
+                        let mut acc = 0.0;
+                        // Horner from the oldest dropped level l = n_start+1 to the newest n_end - L
+                        for lv in n_start + 1..=n_end - RECENT as u64 {
+                            acc = acc * r + iv.dv[(lv - n_start - 1) as usize][i][c];
+                        }
+                        dm[mi][c] = acc;
+                    }
+                }
+                for c in 0..2 {
+                    iv.dfar[i][c] = k.far_c.iter().zip(&dm).map(|(fc, d)| fc * d[c]).sum();
+                }
+                iv.dmodes[i] = dm;
+            }
+        }
+        iv
+    }
+
+    /// The response for the interval `iv` (which ends at the pending level n+1): the shared
+    /// steady one when the interval starts on a grid node after the start-up (levels > 2: no
+    /// starting values inside, and its response depends on nothing but its length), else
+    /// computed for it.
+    fn response_for(&self, iv: &Interval) -> Arc<IntervalResponse> {
+        let m_lv = (self.st.n + 1 - iv.n_start) as usize;
+        let q = if iv.input.ddx == [0.0, 0.0] { 2 } else { 3 };
+        let on_node = iv.t_a == self.grid_time(iv.n_start) || (iv.t_a - self.grid_time(iv.n_start)).abs() <= snap_tolerance(self.st.h, iv.t_a);
+        let key = (m_lv, q, if iv.n_start >= 2 && on_node { None } else { Some(iv.n_start) });
+        if let Some(r) = &self.steady {
+            if r.key == key {
+                return r.clone();
+            }
+        }
+        Arc::new(self.interval_response(iv.n_start, m_lv, if on_node { self.grid_time(iv.n_start) } else { iv.t_a }, q, key))
+    }
+
+    /// The pending level with the master's value `x` at its time: through the interval's
+    /// response when the interval holds several levels, else the level's own affine
+    /// dependence on its inputs.
+    fn pending_with(&self, p: &Level, x: [f64; 2]) -> Level {
+        match (&self.st.interval, &self.resp) {
+            (Some(iv), Some(iv_resp)) => {
+                let e = [x[0] - iv.x_end[0], x[1] - iv.x_end[1]];
+                let j = (self.st.n - iv.n_start) as usize;
+                let iv = iv_resp;
+                let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+                let dy = comb(&iv.dy[j]);
+                let y = p.y + dy;
+                Level {
+                    x,
+                    y,
+                    v: [p.v[0] + comb(&iv.dv[j][0]), p.v[1] + comb(&iv.dv[j][1])],
+                    out: Outputs { f1: p.out.f1 + comb(&iv.dfo[j][0]), f2: p.out.f2 + comb(&iv.dfo[j][1]), y },
+                    dydx: p.dydx,
+                    kal: p.kal,
+                }
+            }
+            _ => self.resolve(p, x),
+        }
+    }
+
+    /// The committed levels of the interval with the master's end value `x` (the pending
+    /// level is done by `pending_with`): ring of recent values, two-step state, outputs.
+    fn apply_interval(&mut self, x: [f64; 2]) {
+        let (Some(rec), Some(iv)) = (self.st.interval.take(), self.resp.take()) else { return };
+        let e = [x[0] - rec.x_end[0], x[1] - rec.x_end[1]];
+        if e == [0.0, 0.0] {
+            return;
+        }
+        let n_start = rec.n_start;
+        let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+        let n = self.st.n;
+        let idx = |level: u64| (level - n_start - 1) as usize;
+        let memory = self.st.settings.memory;
+        for lv in n_start + 1..=n {
+            let j = idx(lv);
+            for i in 0..2 {
+                let d = comb(&iv.dv[j][i]);
+                let mem = &mut self.st.mem[i];
+                match memory {
+                    Memory::Compressed => {
+                        if n - lv < RECENT as u64 {
+                            let r = (mem.head + (n - lv) as usize) % RECENT;
+                            mem.ring[r] += d;
+                            mem.ring[r + RECENT] += d;
+                        }
+                    }
+                    Memory::Full => mem.all[lv as usize - 1] += d,
+                }
+            }
+        }
+        for i in 0..2 {
+            if !iv.dmodes[i].is_empty() {
+                let mem = &mut self.st.mem[i];
+                for (nk, d) in mem.modes.iter_mut().zip(&iv.dmodes[i]) {
+                    *nk += comb(d);
+                }
+                mem.far += comb(&iv.dfar[i]);
+            }
+        }
+        for lv in 1..=2u64 {
+            if lv > n_start && lv <= n {
+                for i in 0..2 {
+                    self.st.mem[i].v12[lv as usize - 1] += comb(&iv.dv[idx(lv)][i]);
+                }
+            }
+        }
+        if n_start == 0 && n >= 1 {
+            self.st.f_first += comb(&iv.df[0]);
+        }
+        for back in 0..3u64 {
+            if n >= back + n_start + 1 {
+                let j = idx(n - back);
+                if back < 2 {
+                    self.st.y[back as usize] += comb(&iv.dy[j]);
+                    self.st.f[back as usize] += comb(&iv.df[j]);
+                }
+                let o = &mut self.st.outs[2 - back as usize];
+                o.f1 += comb(&iv.dfo[j][0]);
+                o.f2 += comb(&iv.dfo[j][1]);
+                o.y += comb(&iv.dy[j]);
+            }
+        }
     }
 
     /// Outputs at `t_n + s h` (0 < s < 1) from the committed levels and the provisional level
@@ -741,18 +1141,29 @@ impl Isolator {
             .sum()
     }
 
-    /// The grid step for a first communication step `dt`: the largest `h = dt / k <= max_step`
-    /// (k integer), so a master with a constant communication step has every point on the
-    /// grid; a first step shorter than max_step/2 keeps `h = max_step`.
+    /// The grid step for a first communication step `dt`. The base step is
+    /// `hb = max_step / substeps` ([`Settings::internal_step`]). A first step that is a
+    /// multiple of `hb` up to rounding ([`snap_tolerance`]) keeps `h = hb`, so the grid does
+    /// not depend on how the master rounds its first point; otherwise the largest `h = dt / k
+    /// <= hb` (k integer) that is at least `hb / 2`, so a master with a constant step that is
+    /// not a multiple of `hb` still has every point on the grid; otherwise `hb`.
     fn first_grid_step(&self, dt: f64) -> f64 {
-        let hmax = self.st.settings.max_step;
-        let k = (dt / hmax * (1.0 - 1e-12)).ceil().max(1.0);
-        let h = dt / k;
-        if h >= 0.5 * hmax && h <= hmax {
+        let hb = self.st.settings.internal_step(&self.st.params);
+        let k = (dt / hb).round();
+        if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.t0 + dt) {
+            return hb;
+        }
+        let h = dt / (dt / hb).ceil().max(1.0);
+        if h >= 0.5 * hb && h <= hb {
             h
         } else {
-            hmax
+            hb
         }
+    }
+
+    /// The internal grid step h.
+    pub fn grid_step(&self) -> f64 {
+        self.st.h
     }
 
     fn set_grid(&mut self, h: f64) {
@@ -799,14 +1210,18 @@ impl Isolator {
         // every check before any change of the state: a rejected step leaves it as it was
         let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
         let h = if first { self.first_grid_step(dt) } else { self.st.h };
-        let tol = GRID_SNAP * h;
+        let tol = snap_tolerance(h, t_end);
         let n_end = ((t_end - self.st.t0 + tol) / h).floor();
-        if !(n_end + 1.0 <= self.st.settings.horizon_steps) {
+        let q = self.st.settings.substeps(&self.st.params) as f64;
+        if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(Error::Step {
                 dt,
                 reason: format!(
-                    "the run would pass the design horizon of the compressed memory ({:e} internal steps); raise horizon_steps",
-                    self.st.settings.horizon_steps
+                    "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
+                    self.st.settings.horizon_steps,
+                    self.st.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
+                    ((n_end + 1.0) / q).ceil(),
+                    t_end - self.st.t0
                 ),
             });
         }
@@ -815,11 +1230,16 @@ impl Isolator {
             self.set_grid(h);
             self.st.start_shape = self.start_shape(input.dx);
         }
+        let n_start = self.st.n + self.st.pending.is_some() as u64;
         if let Some(p) = self.st.pending.take() {
-            // the master's value at this grid node is the input sample of its level
-            let lvl = if p.x == input.x { p } else { self.resolve(&p, input.x) };
+            // the master's value at this grid node is the input sample of its level (and the
+            // end value of the interval that led to it)
+            let lvl = if p.x == input.x { p } else { self.pending_with(&p, input.x) };
+            self.apply_interval(input.x);
             self.commit(lvl);
         }
+        self.st.interval = None;
+        self.resp = None;
         let xin = |t: f64| {
             let tau = t - t_start;
             [
@@ -846,6 +1266,18 @@ impl Isolator {
             self.st.between = Some((prov, s));
             self.dense_output(prov.out, s)
         };
+        let levels = self.st.n + self.st.pending.is_some() as u64 - n_start;
+        if let Some(p) = &self.st.pending {
+            if levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
+                let iv = Interval { n_start, t_a: t_start, input: *input, x_end: p.x };
+                let r = self.response_for(&iv);
+                if r.key.2.is_none() {
+                    self.steady = Some(r.clone());
+                }
+                self.st.interval = Some(iv);
+                self.resp = Some(r);
+            }
+        }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
         Ok(self.st.cur)
@@ -861,7 +1293,7 @@ mod tests {
     #[test]
     fn compressed_history_matches_full_sum_over_1e6_steps() {
         for &a in &[0.15, 0.3, 0.075] {
-            let k = ElementKernel::new(1.0, a, 1e9);
+            let k = ElementKernel::new(a, 1e9);
             let mut mem = ElementMemory::new(k.far_c.len());
             let n_total = 1_000_000usize;
             let w = crate::stepper::weights::weights(a, bdf_order(a), n_total);
@@ -968,7 +1400,6 @@ mod tests {
         for (s, name) in [
             (Settings { max_step: 0.0, ..Settings::default() }, "max_step"),
             (Settings { max_step: f64::NAN, ..Settings::default() }, "max_step"),
-            (Settings { max_step: 1e-2, ..Settings::default() }, "max_step"),
             (Settings { horizon_steps: 10.0, ..Settings::default() }, "horizon_steps"),
         ] {
             match Isolator::new(&p, &s, 0.0, 0.0, 0.0) {

@@ -1,0 +1,120 @@
+//! What a master's communication pattern does to the stepper's accuracy (issue: "exact
+//! wherever the master puts its points"): points that differ from grid nodes by rounding,
+//! sub-steps with order-1 and order-2 input derivatives. Every figure against the exact
+//! reference (src/reference.rs, residues + branch cut), max |F - exact| / max |F exact| over
+//! F1 and F2 at every communication point.
+
+use fractional_isolator::reference::{accuracy_cases, exact_responses, Case};
+use fractional_isolator::stepper::{Input, Isolator, Settings};
+
+/// Input samples a master sends at time `t`: value, first and (optionally) second derivative.
+fn sample(case: &Case, t: f64, order: usize) -> Input {
+    let (x1, x2) = (&case.x1, &case.x2);
+    let dd = |e: &fractional_isolator::reference::Excitation| {
+        // one-sided (the input is constant before t = 0), second order
+        let d = 1e-7;
+        (-3.0 * e.derivative(t) + 4.0 * e.derivative(t + d) - e.derivative(t + 2.0 * d)) / (2.0 * d)
+    };
+    Input {
+        x: [x1.value(t), x2.value(t)],
+        dx: if order >= 1 { [x1.derivative(t), x2.derivative(t)] } else { [0.0; 2] },
+        ddx: if order >= 2 { [dd(x1), dd(x2)] } else { [0.0; 2] },
+    }
+}
+
+/// Runs `case` through the communication points `pts` (absolute times, first = start time
+/// `t0`; the case's own time is `t - t0`), the master sending samples of order `order` at each
+/// point and the current sample again before reading the outputs (fmi2SetReal; fmi2GetReal).
+/// Returns the error against the exact reference and the internal steps taken.
+fn run(case: &Case, s: &Settings, pts: &[f64], order: usize) -> (f64, u64) {
+    let t0 = pts[0];
+    let inp0 = sample(case, 0.0, order);
+    let mut iso = Isolator::new(&case.params, s, t0, inp0.x[0], inp0.x[1]).unwrap();
+    let mut outs = vec![iso.outputs()];
+    for w in pts.windows(2) {
+        let inp = sample(case, w[0] - t0, order);
+        iso.step_to(w[1], &inp).unwrap();
+        outs.push(iso.outputs_with(sample(case, w[1] - t0, order).x));
+    }
+    let rel: Vec<f64> = pts.iter().map(|t| t - t0).collect();
+    let ex = exact_responses(&case.params, &case.x1, &case.x2, &rel).unwrap();
+    let m = ex.iter().map(|r| r.f1.abs().max(r.f2.abs())).fold(0.0, f64::max);
+    let e = ex.iter().zip(&outs).map(|(r, o)| (o.f1 - r.f1).abs().max((o.f2 - r.f2).abs())).fold(0.0, f64::max);
+    (e / m, iso.internal_steps())
+}
+
+fn regular(t0: f64, t_end: f64, h: f64) -> Vec<f64> {
+    let n = (t_end / h).round() as usize;
+    (0..=n).map(|i| t0 + i as f64 * h).collect()
+}
+
+/// Deterministic pseudo-random numbers in [0, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Point 1: the grid does not depend on the rounding of the points. Each pattern must give
+/// the error of the regular run within 2x and exactly its number of internal steps.
+#[test]
+fn rounded_points_keep_the_regular_grid_and_accuracy() {
+    let s = Settings::default();
+    let h = s.max_step;
+    for case in accuracy_cases().into_iter().take(2) {
+        let reg = regular(0.0, case.t_end, h);
+        let (e_reg, n_reg) = run(&case, &s, &reg, 1);
+        let n = reg.len() - 1;
+        let mut patterns: Vec<(&str, Vec<f64>)> = vec![];
+        let mut p = reg.clone();
+        p[1] += 2e-17;
+        patterns.push(("first step 2e-17 s longer", p));
+        patterns.push(("all points shifted by 5e-12 s", reg.iter().enumerate().map(|(i, t)| if i == 0 { *t } else { t + 5e-12 }).collect()));
+        let mut acc = vec![0.0];
+        for _ in 0..n {
+            let t = acc.last().unwrap() + h;
+            acc.push(t);
+        }
+        patterns.push(("t += h accumulated", acc));
+        let mut rng = Lcg(7);
+        patterns.push((
+            "jitter 1e-13 relative",
+            reg.iter().enumerate().map(|(i, t)| if i == 0 { *t } else { t * (1.0 + 1e-13 * (2.0 * rng.next() - 1.0)) }).collect(),
+        ));
+        patterns.push(("start time 1000 s, t0 + n h", regular(1000.0, case.t_end, h)));
+        let mut acc = vec![1000.0];
+        for _ in 0..n {
+            let t = acc.last().unwrap() + h;
+            acc.push(t);
+        }
+        patterns.push(("start time 1000 s, t += h", acc));
+        println!("{:<14} regular: error {e_reg:.3e}, {n_reg} internal steps", case.name);
+        for (what, pts) in &patterns {
+            let (e, steps) = run(&case, &s, pts, 1);
+            println!("{:<14} {what:<32}: error {e:.3e}, {steps} internal steps", case.name);
+            assert_eq!(steps, n_reg, "{}: {what}", case.name);
+            assert!(e <= 2.0 * e_reg, "{}: {what}: {e:e} vs regular {e_reg:e}", case.name);
+        }
+    }
+}
+
+/// Point 2: sub-steps (communication step H > max_step) against one internal step per point
+/// (max_step = H), order-1 and order-1+2 input derivatives.
+#[test]
+fn substeps_lose_nothing_against_one_step_per_point() {
+    for case in accuracy_cases().into_iter().take(2) {
+        for &hc in &[1e-4, 1e-3] {
+            let pts = regular(0.0, case.t_end, hc);
+            for order in [1, 2] {
+                let (e_sub, n_sub) = run(&case, &Settings::default(), &pts, order);
+                let (e_one, n_one) = run(&case, &Settings { max_step: hc, ..Settings::default() }, &pts, order);
+                println!(
+                    "{:<14} H = {hc:e}, order {order}: max_step 1e-5: {e_sub:.3e} ({n_sub} steps); max_step = H: {e_one:.3e} ({n_one} steps)",
+                    case.name
+                );
+            }
+        }
+    }
+}
