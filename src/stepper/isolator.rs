@@ -189,6 +189,12 @@ struct ElementKernel {
     w: Vec<f64>,
     /// `omega_0 ..= omega_{MAX_CORRECTED_LEVELS}` (the interval responses)
     w_long: Vec<f64>,
+    /// `E_1(m)`, m = 1..=CORRECTION_LEN: the quadrature's error on a kink `(t - t_k)_+` at
+    /// m steps after it, in units of `h^{1-a}` (see `Kink`)
+    kink_cq: Vec<f64>,
+    /// `R_m(1 - a)`, m = 1..=START_LEN: Numerov's residual on the acceleration
+    /// `((t - t_k)/h)^{1-a}` that a kink gives through the fractional element
+    kink_numerov: Vec<f64>,
     /// starting weights `(W_{n,1}, W_{n,2})` on `(v_1, v_2)` (n = 1..=CORRECTION_LEN at
     /// index n-1), dimensionless
     corr: Vec<[f64; 2]>,
@@ -214,9 +220,13 @@ impl ElementKernel {
             far_c.push(0.0);
             far_d.push(1.0);
         }
+        let kink_cq = corr.iter().enumerate().map(|(i, _)| kink_cq_error(&rec.w, a, i + 1)).collect();
+        let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a)).collect();
         ElementKernel {
             a,
             order,
+            kink_cq,
+            kink_numerov,
             w: rec.w[..=RECENT].to_vec(),
             w_long: rec.w[..=MAX_CORRECTED_LEVELS].to_vec(),
             corr,
@@ -225,6 +235,26 @@ impl ElementKernel {
             simd: detect_simd(),
         }
     }
+}
+
+/// `E_1(n) = n^{1-a}/Gamma(2-a) - sum_{m<n} omega_m (n-m)`: exact minus convolution
+/// quadrature of `D^a` on `v = t/h` at level n (units `h^{1-a}`; the first of Lubich's
+/// starting-weight errors, `starting_weights.rs`).
+fn kink_cq_error(w: &[f64], a: f64, n: usize) -> f64 {
+    let s: f64 = (0..n).map(|m| w[m] * (n - m) as f64).sum();
+    (n as f64).powf(1.0 - a) / gamma(2.0 - a) - s
+}
+
+/// Numerov's residual `R_n(b)` on `y = t^{b+2}/((b+1)(b+2))` (so `y'' = t^b`, units h) at
+/// level n after a kink at level 0, with `y = 0` before it: the exact second difference
+/// minus Numerov's weighted accelerations.
+fn numerov_residual(n: u64, b: f64) -> f64 {
+    let n = n as f64;
+    let pw = |x: f64, e: f64| if x > 0.0 { x.powf(e) } else { 0.0 };
+    let d = (b + 1.0) * (b + 2.0);
+    let exact = (pw(n, b + 2.0) - 2.0 * pw(n - 1.0, b + 2.0) + pw(n - 2.0, b + 2.0)) / d;
+    let numerov = (pw(n, b) + 10.0 * pw(n - 1.0, b) + pw(n - 2.0, b)) / 12.0;
+    exact - numerov
 }
 
 /// The tables for order `a` and design horizon `horizon` [internal steps], shared between
@@ -329,6 +359,9 @@ struct LevelContext {
     f_first: f64,
     /// `u_i(t0) = y0 - x_i(t0)`
     u0: [f64; 2],
+    /// known parts from the kink corrections: added to `E_i`, and to Numerov's right side
+    kink_known: [f64; 2],
+    kink_mass: f64,
 }
 
 /// One solved grid level.
@@ -386,6 +419,10 @@ pub struct IsolatorState {
     /// the last communication interval when it holds several internal levels: corrected to
     /// the master's next sample by [`Isolator::correct_interval`]
     interval: Option<Interval>,
+    /// the sample the current communication step started with, and its start time
+    last_input: Option<(f64, Input)>,
+    /// kinks of the inputs being corrected
+    kinks: [Kink; MAX_KINKS],
     mem: [ElementMemory; 2],
 }
 
@@ -421,6 +458,31 @@ struct IntervalResponse {
     dmodes: [Vec<[f64; 2]>; 2],
     dfar: [[f64; 2]; 2],
 }
+
+/// A kink of the inputs at a grid node after the start: the master's slope for the step
+/// that starts there differs from the slope its input model had on the way in. The scheme
+/// is exact for inputs that are smooth on the grid; a slope jump `s_i` of input i at level k
+/// adds `(t - t_k)_+ s_i` to the input, which the convolution quadrature gets wrong by
+/// `c_i h^{1-a_i} E_1(m) s_i` at m steps after it and Numerov by its residual on the
+/// acceleration the kink gives (`(1/m) s_i (k_i (t - t_k) + c_i (t - t_k)^{1-a_i}/Gamma(2-a_i))`).
+/// Both are known, decay like `m^{-1-a}`, and are added to the levels after the kink
+/// (CORRECTION_LEN resp. START_LEN levels), so a kink leaves no error that persists.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+struct Kink {
+    /// the node of the kink (0: unused slot)
+    level: u64,
+    /// slope jump of each input [m/s]
+    slope: [f64; 2],
+}
+
+/// A slope jump is a kink when it is at least this fraction of the change of the slope over
+/// the step (smooth inputs: at most ~1/3, at an inflection point; a kink: ~1).
+pub const KINK_SLOPE_RATIO: f64 = 0.6;
+/// ... and when `|jump| H` is at least this fraction of the input's size (rounding noise).
+pub const KINK_MIN_REL: f64 = 1e-9;
+
+/// Number of kinks corrected at once (the newest are kept: a new kink replaces the oldest).
+pub const MAX_KINKS: usize = 4;
 
 /// Largest number of internal levels of one communication interval that are corrected to
 /// the master's next sample (communication steps up to 256 internal steps); longer intervals
@@ -488,6 +550,20 @@ fn spring(p: &Params, i: usize) -> f64 {
     }
 }
 
+trait Damping {
+    fn c(&self, i: usize) -> f64;
+}
+impl Damping for Params {
+    /// The damping coefficient of element `i` (0: c1, 1: c2).
+    fn c(&self, i: usize) -> f64 {
+        if i == 0 {
+            self.c1
+        } else {
+            self.c2
+        }
+    }
+}
+
 /// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
 /// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
 /// (`GRID_SNAP_TIME_REL |t|`: `t += H` accumulated over many steps, `t0 + n H` at a large
@@ -537,6 +613,8 @@ impl Isolator {
             pending: None,
             between: None,
             interval: None,
+            last_input: None,
+            kinks: [Kink::default(); MAX_KINKS],
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         Ok(Isolator { st, kernel, resp: None, steady: None })
@@ -711,8 +789,76 @@ impl Isolator {
             f: st.f,
             f_first: st.f_first,
             u0: st.u0,
+            kink_known: [0.0; 2],
+            kink_mass: 0.0,
         };
+        let ctx = self.with_kinks(st.n + 1, ctx);
         self.solve_level(st.n + 1, x, &ctx)
+    }
+
+    /// Registers a kink at the current node when the master's slope for the step starting
+    /// now differs from the slope its input model had on the way in (see [`Kink`]). The
+    /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
+    /// plus `e s^q` (`interval_response`), whose slope at t_b is `T'(t_b) + q e / H`. For a
+    /// smooth input the difference is `O(H^2 x''')`, a small fraction of the change of the
+    /// slope over the step; a kink makes it the whole change (KINK_SLOPE_RATIO between).
+    fn detect_kink(&mut self, t_b: f64, sample: &Input) {
+        let Some((t_a, prev)) = self.st.last_input else { return };
+        let node = self.grid_time(self.st.n);
+        if self.st.n == 0 || self.st.pending.is_some() || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
+            return;
+        }
+        let hc = t_b - t_a;
+        let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
+        let mut slope = [0.0; 2];
+        let mut any = false;
+        for i in 0..2 {
+            let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
+            let e = sample.x[i] - taylor;
+            let left = prev.dx[i] + hc * prev.ddx[i] + q * e / hc;
+            let jump = sample.dx[i] - left;
+            let change = (sample.dx[i] - prev.dx[i]).abs();
+            if jump != 0.0 && jump.abs() >= KINK_SLOPE_RATIO * change && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE) {
+                slope[i] = jump;
+                any = true;
+            }
+        }
+        if any {
+            let level = self.st.n;
+            // a free or the oldest slot
+            let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
+            self.st.kinks[slot] = Kink { level, slope };
+        }
+        // slots whose corrections have decayed are free
+        for k in self.st.kinks.iter_mut() {
+            if k.level > 0 && self.st.n - k.level > CORRECTION_LEN as u64 {
+                *k = Kink::default();
+            }
+        }
+    }
+
+    /// The kink corrections (see [`Kink`]) for level `level` added to the context.
+    fn with_kinks(&self, level: u64, mut c: LevelContext) -> LevelContext {
+        let st = &self.st;
+        let p = &st.params;
+        let h = st.h;
+        for kink in st.kinks.iter().filter(|k| k.level > 0 && level > k.level) {
+            let m = level - kink.level;
+            for i in 0..2 {
+                let el = &self.kernel.el[i];
+                // v_i = y - x_i - u0: its slope jumps by -s_i
+                if m as usize <= CORRECTION_LEN {
+                    c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
+                }
+                if m <= START_LEN {
+                    // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a)
+                    let lin = if m == 1 { numerov_residual(1, 1.0) } else { 0.0 };
+                    c.kink_mass += kink.slope[i] * spring(p, i) * h * lin
+                        + kink.slope[i] * p.c(i) * h.powf(1.0 - el.a) / gamma(2.0 - el.a) * el.kink_numerov[m as usize - 1];
+                }
+            }
+        }
+        c
     }
 
     /// Solves grid level `level` with the inputs `x` at its time and the context `c`.
@@ -751,7 +897,7 @@ impl Isolator {
             let k = &self.kernel.el[i];
             let ch = st.ch[i];
             w_unknown[i] = ch * k.w[0];
-            known[i] = ch * c.history[i];
+            known[i] = ch * c.history[i] + c.kink_known[i];
             if level as usize <= CORRECTION_LEN {
                 let [s1, s2] = k.corr[level as usize - 1];
                 let [v1, v2] = c.v12[i];
@@ -777,7 +923,7 @@ impl Isolator {
         } else {
             let h2 = hh / 12.0;
             let kappa = if level <= START_LEN { self.start_weight(level) * c.f_first } else { 0.0 };
-            ((2.0 * m * c.y[0] - m * c.y[1] - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa) / (m + h2 * slope), h2)
+            ((2.0 * m * c.y[0] - m * c.y[1] - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa + hh * c.kink_mass) / (m + h2 * slope), h2)
         };
         let mut v = [0.0; 2];
         let mut force = [0.0; 2];
@@ -1240,6 +1386,8 @@ impl Isolator {
         }
         self.st.interval = None;
         self.resp = None;
+        self.detect_kink(t_start, input);
+        self.st.last_input = Some((t_start, *input));
         let xin = |t: f64| {
             let tau = t - t_start;
             [
