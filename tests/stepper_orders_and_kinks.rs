@@ -60,12 +60,30 @@ fn run(p: &Params, s: &Settings, sig: &Signal, h: f64, t_end: f64, kink: f64) ->
     let ex = exact(p, sig, &ts);
     let peak = ex.iter().map(|r| r.0.abs().max(r.1.abs())).fold(0.0, f64::max);
     let err: Vec<f64> = ex.iter().zip(&got).map(|(r, o)| (o.0 - r.0).abs().max((o.1 - r.1).abs()) / peak).collect();
+    if std::env::var("KINK_DEBUG").is_ok() {
+        for i in 1..=12 {
+            println!("  n = {i}: F1 err {:.2e} F2 err {:.2e}", (got[i].0 - ex[i].0).abs() / peak, (got[i].1 - ex[i].1).abs() / peak);
+        }
+    }
     let max = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0, f64::max);
     Errors {
         first: max(&mut err[..=10].iter().copied()),
         all: max(&mut err.iter().copied()),
         late: max(&mut ts.iter().zip(&err).filter(|(t, _)| **t >= kink + 1e-3).map(|(_, e)| *e)),
     }
+}
+
+#[test]
+fn startup_probe() {
+    let s = Settings::default();
+    let h = s.max_step;
+    let a: f64 = std::env::var("PROBE_ALPHA").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5);
+    let tc: f64 = std::env::var("PROBE_T").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let c: f64 = std::env::var("PROBE_C").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+    let p = Params { alpha1: a, alpha2: a, c1: 2.4e5 * c, c2: 1.6e5 * c, ..Params::default() };
+    let start = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, tc))] };
+    let e0 = run(&p, &s, &start, h, 0.002, 0.0);
+    println!("probe alpha {a} T {tc}: first 10 {:.2e} all {:.2e}", e0.first, e0.all);
 }
 
 #[test]

@@ -187,6 +187,8 @@ struct ElementKernel {
     order: usize,
     /// `omega_0 ..= omega_L`
     w: Vec<f64>,
+    /// `2/Gamma(3-a) - 1/Gamma(2-a)`: the level-1 quadrature error on `(t/h)^2`
+    curv1: f64,
     /// `omega_0 ..= omega_{MAX_CORRECTED_LEVELS}` (the interval responses)
     w_long: Vec<f64>,
     /// `E_1(m)`, m = 1..=CORRECTION_LEN: the quadrature's error on a kink `(t - t_k)_+` at
@@ -225,6 +227,7 @@ impl ElementKernel {
         ElementKernel {
             a,
             order,
+            curv1: 2.0 / gamma(3.0 - a) - 1.0 / gamma(2.0 - a),
             kink_cq,
             kink_numerov,
             w: rec.w[..=RECENT].to_vec(),
@@ -362,6 +365,8 @@ struct LevelContext {
     /// known parts from the kink corrections: added to `E_i`, and to Numerov's right side
     kink_known: [f64; 2],
     kink_mass: f64,
+    /// `x_i(t0) + x_i'(t0) h`: the inputs' line through the first step (level 1 only)
+    start_line: [f64; 2],
 }
 
 /// One solved grid level.
@@ -376,6 +381,8 @@ struct Level {
     dydx: [f64; 2],
     /// `k_i + W_i` (spring plus the weight of the unknown in the quadrature): d F_i / d (y - x_i)
     kal: [f64; 2],
+    /// `-dF_i/dx_i` with y held: `kal_i`, plus the level-1 curvature term (`solve_level`)
+    kx: [f64; 2],
 }
 
 /// The serializable part of an [`Isolator`].
@@ -392,6 +399,8 @@ pub struct IsolatorState {
     start_shape: [[f64; 2]; 3],
     /// f at level 1
     f_first: f64,
+    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
+    start_line: [f64; 2],
     /// committed grid levels
     n: u64,
     /// current time (t0 + n h + offset, as the caller's communication points give it)
@@ -423,6 +432,8 @@ pub struct IsolatorState {
     last_input: Option<(f64, Input)>,
     /// kinks of the inputs being corrected
     kinks: [Kink; MAX_KINKS],
+    /// the slope jumps the input model had at the last node (kink or not)
+    prev_jump: Option<[f64; 2]>,
     mem: [ElementMemory; 2],
 }
 
@@ -480,6 +491,12 @@ struct Kink {
 pub const KINK_SLOPE_RATIO: f64 = 0.6;
 /// ... and when `|jump| H` is at least this fraction of the input's size (rounding noise).
 pub const KINK_MIN_REL: f64 = 1e-9;
+
+/// ... and at least this fraction of the slope on either side (a sine sampled with secant
+/// slopes has jumps of `omega H` of its slope: 0.035 at 550 Hz and 1e-5 s) ...
+pub const KINK_SLOPE_FRACTION: f64 = 0.25;
+/// ... and at least this many times the jump at the node before (secant-slope masters).
+pub const KINK_OUTLIER: f64 = 8.0;
 
 /// Number of kinks corrected at once (the newest are kept: a new kink replaces the oldest).
 pub const MAX_KINKS: usize = 4;
@@ -601,6 +618,7 @@ impl Isolator {
             h: s.internal_step(p),
             start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
             f_first: 0.0,
+            start_line: [x1, x2],
             ch: [p.c1 * s.internal_step(p).powf(-p.alpha1), p.c2 * s.internal_step(p).powf(-p.alpha2)],
             n: 0,
             t: t0,
@@ -615,6 +633,7 @@ impl Isolator {
             interval: None,
             last_input: None,
             kinks: [Kink::default(); MAX_KINKS],
+            prev_jump: None,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         Ok(Isolator { st, kernel, resp: None, steady: None })
@@ -685,7 +704,7 @@ impl Isolator {
         let level_slope = |l: &Level, j: usize| -> Outputs {
             let dy = l.dydx[j];
             let e = |i: usize| if i == j { 1.0 } else { 0.0 };
-            Outputs { f1: l.kal[0] * (dy - e(0)), f2: l.kal[1] * (dy - e(1)), y: dy }
+            Outputs { f1: l.kal[0] * dy - l.kx[0] * e(0), f2: l.kal[1] * dy - l.kx[1] * e(1), y: dy }
         };
         let mut jac = [[0.0; 2]; 3];
         for j in 0..2 {
@@ -791,6 +810,7 @@ impl Isolator {
             u0: st.u0,
             kink_known: [0.0; 2],
             kink_mass: 0.0,
+            start_line: st.start_line,
         };
         let ctx = self.with_kinks(st.n + 1, ctx);
         self.solve_level(st.n + 1, x, &ctx)
@@ -800,8 +820,12 @@ impl Isolator {
     /// now differs from the slope its input model had on the way in (see [`Kink`]). The
     /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
     /// plus `e s^q` (`interval_response`), whose slope at t_b is `T'(t_b) + q e / H`. For a
-    /// smooth input the difference is `O(H^2 x''')`, a small fraction of the change of the
-    /// slope over the step; a kink makes it the whole change (KINK_SLOPE_RATIO between).
+    /// smooth input sampled with its derivative the jump is `O(H^2 x''')`, a small fraction
+    /// of the change of the slope over the step; a kink makes it the whole change
+    /// (KINK_SLOPE_RATIO between). A master that gives secant slopes (a table with a node at
+    /// every point) has a jump of `x'' H` at every node, `omega H` of the slope for a sine:
+    /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
+    /// times the jump at the node before.
     fn detect_kink(&mut self, t_b: f64, sample: &Input) {
         let Some((t_a, prev)) = self.st.last_input else { return };
         let node = self.grid_time(self.st.n);
@@ -812,17 +836,33 @@ impl Isolator {
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
         let mut slope = [0.0; 2];
         let mut any = false;
+        let mut jumps = [0.0; 2];
+        let prev_jump = self.st.prev_jump;
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
             let e = sample.x[i] - taylor;
             let left = prev.dx[i] + hc * prev.ddx[i] + q * e / hc;
             let jump = sample.dx[i] - left;
             let change = (sample.dx[i] - prev.dx[i]).abs();
-            if jump != 0.0 && jump.abs() >= KINK_SLOPE_RATIO * change && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE) {
+            jumps[i] = jump;
+            // at the first node the jump before is the kink at t0 itself (handled by the
+            // start-up weights): there a kink is a jump of at least half the slope
+            let outlier = match prev_jump {
+                Some(pj) => jump.abs() >= KINK_OUTLIER * pj[i].abs(),
+                None => self.st.n == 1 && jump.abs() >= 0.5 * prev.dx[i].abs().max(sample.dx[i].abs()),
+            };
+            let sharp = jump.abs() >= KINK_SLOPE_FRACTION * prev.dx[i].abs().max(sample.dx[i].abs());
+            if jump != 0.0
+                && outlier
+                && sharp
+                && jump.abs() >= KINK_SLOPE_RATIO * change
+                && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE)
+            {
                 slope[i] = jump;
                 any = true;
             }
         }
+        self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
             // a free or the oldest slot
@@ -893,6 +933,7 @@ impl Isolator {
         let mut offset = 0.0; // B
         let mut w_unknown = [0.0; 2]; // W_i
         let mut known = [0.0; 2]; // E_i
+        let mut w_curv = [0.0; 2]; // level 1: weight of the inputs' curvature term
         for i in 0..2 {
             let k = &self.kernel.el[i];
             let ch = st.ch[i];
@@ -909,6 +950,15 @@ impl Isolator {
                     }
                     _ => known[i] += ch * (s1 * v1 + s2 * v2),
                 }
+            }
+            if level == 1 {
+                // the starting weight at level 1 is exact for t only; the inputs' curvature
+                // over the first step, the t^2 part of v = y - x - u0 (y starts like t^{3-a}),
+                // is (x_1 - line) (t/h)^2 with `line` the straight continuation of the first
+                // sample: its quadrature error is `c_i h^{-a_i} K2 (-(x_1 - line))`,
+                // `K2 = 2/Gamma(3-a) - 1/Gamma(2-a)` (exact minus corrected CQ on (t/h)^2)
+                w_curv[i] = ch * k.curv1;
+                known[i] -= w_curv[i] * (x[i] - c.start_line[i]);
             }
             let ki = spring(p, i);
             slope += ki + w_unknown[i];
@@ -932,8 +982,9 @@ impl Isolator {
             force[i] = spring(p, i) * (y - x[i]) + w_unknown[i] * v[i] + known[i];
         }
         let kal = [p.k1 + w_unknown[0], p.k2 + w_unknown[1]];
-        let dydx = [g0 * kal[0] / (m + g0 * slope), g0 * kal[1] / (m + g0 * slope)];
-        Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx, kal }
+        let kx = [kal[0] + w_curv[0], kal[1] + w_curv[1]];
+        let dydx = [g0 * kx[0] / (m + g0 * slope), g0 * kx[1] / (m + g0 * slope)];
+        Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx, kal, kx }
     }
 
     /// The same level solved with other inputs `x`: the level is affine in x
@@ -947,9 +998,10 @@ impl Isolator {
             x,
             y,
             v: [y - x[0] - u0[0], y - x[1] - u0[1]],
-            out: Outputs { f1: l.out.f1 + l.kal[0] * (dy - d[0]), f2: l.out.f2 + l.kal[1] * (dy - d[1]), y },
+            out: Outputs { f1: l.out.f1 + l.kal[0] * dy - l.kx[0] * d[0], f2: l.out.f2 + l.kal[1] * dy - l.kx[1] * d[1], y },
             dydx: l.dydx,
             kal: l.kal,
+            kx: l.kx,
         }
     }
 
@@ -1104,6 +1156,7 @@ impl Isolator {
                     out: Outputs { f1: p.out.f1 + comb(&iv.dfo[j][0]), f2: p.out.f2 + comb(&iv.dfo[j][1]), y },
                     dydx: p.dydx,
                     kal: p.kal,
+                    kx: p.kx,
                 }
             }
             _ => self.resolve(p, x),
@@ -1375,6 +1428,7 @@ impl Isolator {
         if first {
             self.set_grid(h);
             self.st.start_shape = self.start_shape(input.dx);
+            self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
         }
         let n_start = self.st.n + self.st.pending.is_some() as u64;
         if let Some(p) = self.st.pending.take() {
