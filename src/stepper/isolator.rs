@@ -222,7 +222,7 @@ impl ElementKernel {
             far_c.push(0.0);
             far_d.push(1.0);
         }
-        let kink_cq = corr.iter().enumerate().map(|(i, _)| kink_cq_error(&rec.w, a, i + 1)).collect();
+        let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
         let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a)).collect();
         ElementKernel {
             a,
@@ -243,9 +243,17 @@ impl ElementKernel {
 /// `E_1(n) = n^{1-a}/Gamma(2-a) - sum_{m<n} omega_m (n-m)`: exact minus convolution
 /// quadrature of `D^a` on `v = t/h` at level n (units `h^{1-a}`; the first of Lubich's
 /// starting-weight errors, `starting_weights.rs`).
-fn kink_cq_error(w: &[f64], a: f64, n: usize) -> f64 {
-    let s: f64 = (0..n).map(|m| w[m] * (n - m) as f64).sum();
-    (n as f64).powf(1.0 - a) / gamma(2.0 - a) - s
+fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
+    // sum_{m<n} omega_m (n - m) = n sum_{m<n} omega_m - sum_{m<n} m omega_m (running sums)
+    let (mut sa, mut sb) = (0.0, 0.0);
+    let g = gamma(2.0 - a);
+    (1..=len)
+        .map(|n| {
+            sa += w[n - 1];
+            sb += (n - 1) as f64 * w[n - 1];
+            (n as f64).powf(1.0 - a) / g - (n as f64 * sa - sb)
+        })
+        .collect()
 }
 
 /// Numerov's residual `R_n(b)` on `y = t^{b+2}/((b+1)(b+2))` (so `y'' = t^b`, units h) at
@@ -399,6 +407,8 @@ pub struct IsolatorState {
     start_shape: [[f64; 2]; 3],
     /// f at level 1
     f_first: f64,
+    /// internal steps per max_step (`Settings::substeps`)
+    substeps: u64,
     /// `x_i(t0) + x_i'(t0) h` (set by the first step)
     start_line: [f64; 2],
     /// committed grid levels
@@ -618,6 +628,7 @@ impl Isolator {
             h: s.internal_step(p),
             start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
             f_first: 0.0,
+            substeps: s.substeps(p),
             start_line: [x1, x2],
             ch: [p.c1 * s.internal_step(p).powf(-p.alpha1), p.c2 * s.internal_step(p).powf(-p.alpha2)],
             n: 0,
@@ -812,7 +823,10 @@ impl Isolator {
             kink_mass: 0.0,
             start_line: st.start_line,
         };
-        let ctx = self.with_kinks(st.n + 1, ctx);
+        if st.kinks.iter().any(|k| k.level > 0) {
+            let ctx = self.with_kinks(st.n + 1, ctx);
+            return self.solve_level(st.n + 1, x, &ctx);
+        }
         self.solve_level(st.n + 1, x, &ctx)
     }
 
@@ -1411,7 +1425,7 @@ impl Isolator {
         let h = if first { self.first_grid_step(dt) } else { self.st.h };
         let tol = snap_tolerance(h, t_end);
         let n_end = ((t_end - self.st.t0 + tol) / h).floor();
-        let q = self.st.settings.substeps(&self.st.params) as f64;
+        let q = self.st.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(Error::Step {
                 dt,
