@@ -545,15 +545,20 @@ impl From<Isolator> for IsolatorState {
 
 impl TryFrom<IsolatorState> for Isolator {
     type Error = Error;
-    fn try_from(st: IsolatorState) -> Result<Self, Error> {
+    /// A restored state is an input like any other: everything derived from the parameters
+    /// and settings is rebuilt (tables, `c_i h^{-a_i}`, substeps, the full-memory weights), the
+    /// rest is cross-checked (sizes, finiteness, the grid step against max_step, the time
+    /// against the grid, levels and indices in range), and an inconsistent state is refused
+    /// with the name of the field.
+    fn try_from(mut st: IsolatorState) -> Result<Self, Error> {
         st.settings.validate(&st.params)?;
         let kernel = Arc::new(build_kernel(&st.params, &st.settings));
-        let nm = kernel.el[0].far_c.len();
         for (m, k) in st.mem.iter().zip(&kernel.el) {
-            if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() || nm == 0 {
-                return Err(Error::Setting { name: "state", value: f64::NAN, allowed: "a state written by this version of the stepper" });
+            if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() {
+                return Err(bad_state("mem", f64::NAN, "ring, head and modes of the sizes this build uses"));
             }
         }
+        check_state(&mut st)?;
         let mut iso = Isolator { st, kernel, resp: None, steady: None };
         if let Some(iv) = iso.st.interval {
             iso.resp = Some(iso.response_for(&iv));
@@ -566,6 +571,118 @@ fn build_kernel(p: &Params, s: &Settings) -> Kernel {
     // the design horizon in internal steps: horizon_steps counts steps of max_step
     let horizon = s.horizon_steps * s.substeps(p) as f64;
     Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)] }
+}
+
+fn bad_state(name: &'static str, value: f64, allowed: &'static str) -> Error {
+    Error::Setting { name, value, allowed }
+}
+
+/// The checks and rebuilds of a restored state (see `TryFrom<IsolatorState>`).
+fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
+    let p = st.params;
+    let s = st.settings;
+    // derived: rebuilt
+    st.substeps = s.substeps(&p);
+    let hb = s.max_step / st.substeps as f64;
+    if !(st.h.is_finite() && st.h <= hb * (1.0 + 1e-12) && st.h >= 0.5 * hb * (1.0 - 1e-12)) {
+        return Err(bad_state("state.h", st.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
+    }
+    st.ch = [p.c1 * st.h.powf(-p.alpha1), p.c2 * st.h.powf(-p.alpha2)];
+    // finite, and far enough from overflow that the next step stays finite
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
+    let out = |o: &Outputs| [o.f1, o.f2, o.y];
+    let level = |l: &Level| {
+        let mut v = vec![l.y, l.out.f1, l.out.f2, l.out.y];
+        v.extend(l.x);
+        v.extend(l.v);
+        v.extend(l.dydx);
+        v.extend(l.kal);
+        v
+    };
+    let n_max = s.horizon_steps * st.substeps as f64;
+    if !(st.t0.is_finite() && st.t.is_finite() && (st.n as f64) <= n_max) {
+        return Err(bad_state("state.t", st.t, "finite times and at most the design horizon of committed levels"));
+    }
+    let tol = snap_tolerance(st.h, st.t) + 1e-12 * st.h;
+    let node = st.t0 + st.n as f64 * st.h;
+    if !(st.t >= node - tol && st.t <= node + st.h + tol) {
+        return Err(bad_state("state.t", st.t, "a time between the last committed grid node and the next one"));
+    }
+    let mut scalars = vec![st.f_first];
+    scalars.extend(st.start_line);
+    scalars.extend(st.start_shape.iter().flatten());
+    scalars.extend(st.x_now);
+    scalars.extend(st.u0);
+    scalars.extend(st.y);
+    scalars.extend(st.f);
+    for o in &st.outs {
+        scalars.extend(out(o));
+    }
+    scalars.extend(out(&st.cur));
+    if !finite(&scalars) {
+        return Err(bad_state("state", f64::NAN, "finite values in every field"));
+    }
+    if let Some(l) = &st.pending {
+        if !finite(&level(l)) {
+            return Err(bad_state("state.pending", f64::NAN, "finite values"));
+        }
+    }
+    if let Some((l, u)) = &st.between {
+        if !(finite(&level(l)) && *u > 0.0 && *u < 1.0) {
+            return Err(bad_state("state.between", *u, "finite values and a position in (0, 1)"));
+        }
+    }
+    if let Some(iv) = &st.interval {
+        let levels = st.n + 1 - iv.n_start.min(st.n + 1);
+        if !(st.pending.is_some() && iv.n_start <= st.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && finite(&iv.x_end) && iv.t_a.is_finite()) {
+            return Err(bad_state("state.interval", iv.n_start as f64, "an interval of 2..=MAX_CORRECTED_LEVELS levels ending at the pending level"));
+        }
+        let i = &iv.input;
+        if !finite(&[i.x, i.dx, i.ddx].concat()) {
+            return Err(bad_state("state.interval", f64::NAN, "finite inputs"));
+        }
+    }
+    if let Some((t, i)) = &st.last_input {
+        if !(t.is_finite() && finite(&[i.x, i.dx, i.ddx].concat())) {
+            return Err(bad_state("state.last_input", *t, "finite values"));
+        }
+    }
+    for k in &st.kinks {
+        if !(k.level <= st.n && finite(&k.slope)) {
+            return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
+        }
+    }
+    if let Some(j) = &st.prev_jump {
+        if !finite(j) {
+            return Err(bad_state("state.prev_jump", f64::NAN, "finite values"));
+        }
+    }
+    for (i, m) in st.mem.iter_mut().enumerate() {
+        if !(finite(&m.ring) && finite(&m.modes) && m.far.is_finite() && finite(&m.v12) && finite(&m.all)) {
+            return Err(bad_state("state.mem", f64::NAN, "finite history values"));
+        }
+        if m.ring[..RECENT] != m.ring[RECENT..] {
+            return Err(bad_state("state.mem", f64::NAN, "the two copies of the recent window equal"));
+        }
+        match s.memory {
+            Memory::Full => {
+                if m.all.len() as u64 != st.n {
+                    return Err(bad_state("state.mem", m.all.len() as f64, "one full-memory value per committed level"));
+                }
+                // derived: rebuilt
+                let a = if i == 0 { p.alpha1 } else { p.alpha2 };
+                let mut rec = WeightRecursion::new(a, bdf_order(a));
+                rec.extend_to((2 * m.all.len() + 2).max(RECENT));
+                m.all_w = rec.w;
+            }
+            Memory::Compressed => {
+                if !(m.all.is_empty() && m.all_w.is_empty()) {
+                    return Err(bad_state("state.mem", m.all.len() as f64, "no full-memory history with the compressed memory"));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The spring constant of element `i` (0: k1, 1: k2).
@@ -648,6 +765,16 @@ impl Isolator {
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         Ok(Isolator { st, kernel, resp: None, steady: None })
+    }
+
+    /// The largest input displacement [m] (value plus its continuation over a step) the
+    /// stepper takes: the forces stay finite below it with a wide margin
+    /// (`1e280 / (k1 + k2 + 10 sum_i c_i h^{-a_i} + m / h^2)`; physically irrelevant, it
+    /// keeps a finite but absurd input from turning the state into inf/NaN).
+    pub fn input_limit(&self) -> f64 {
+        let st = &self.st;
+        let p = &st.params;
+        1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h))
     }
 
     /// Current time [s].
@@ -1410,15 +1537,27 @@ impl Isolator {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::Step { dt, reason: "the step size must be finite and > 0".into() });
         }
-        for (name, v) in [
-            ("x1", input.x[0]),
-            ("x2", input.x[1]),
-            ("der(x1)", input.dx[0]),
-            ("der(x2)", input.dx[1]),
-            ("der(x1, 2)", input.ddx[0]),
-            ("der(x2, 2)", input.ddx[1]),
-        ] {
-            check_finite(name, v)?;
+        let lim = self.input_limit();
+        let reach = |i: usize| (input.x[i].abs() + dt * (input.dx[i].abs() + 0.5 * dt * input.ddx[i].abs())) <= lim;
+        if !(reach(0) && reach(1)) {
+            for (name, v) in [
+                ("x1", input.x[0]),
+                ("x2", input.x[1]),
+                ("der(x1)", input.dx[0]),
+                ("der(x2)", input.dx[1]),
+                ("der(x1, 2)", input.ddx[0]),
+                ("der(x2, 2)", input.ddx[1]),
+            ] {
+                check_finite(name, v)?;
+            }
+            return Err(Error::Step {
+                dt,
+                reason: format!(
+                    "the inputs reach {:e} m over the step: at most {:e} m (beyond, the forces would overflow)",
+                    input.x[0].abs().max(input.x[1].abs()) + dt * input.dx[0].abs().max(input.dx[1].abs()),
+                    lim
+                ),
+            });
         }
         // every check before any change of the state: a rejected step leaves it as it was
         let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;

@@ -1,0 +1,95 @@
+//! A restored stepper state is checked like any other input (derived fields rebuilt, the
+//! rest cross-checked), and inputs whose forces would overflow are refused before anything
+//! changes.
+
+use fractional_isolator::params::Params;
+use fractional_isolator::stepper::{Input, Isolator, Settings};
+use serde_json::Value;
+
+fn running() -> Isolator {
+    let mut iso = Isolator::new(&Params::default(), &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+    let w = 2.0 * std::f64::consts::PI * 550.0;
+    for n in 0..300u64 {
+        let t = n as f64 * 1e-5;
+        iso.step_to(t + 1e-5, &Input { x: [2e-4 * (w * t).sin(), 0.0], dx: [2e-4 * w * (w * t).cos(), 0.0], ..Input::default() }).unwrap();
+    }
+    // a point between grid nodes, so `between` is set too
+    iso.step_to(300.5e-5, &Input { x: [1e-5, 0.0], ..Input::default() }).unwrap();
+    iso
+}
+
+fn edit(v: &Value, path: &[&str], new: Value) -> Value {
+    let mut v = v.clone();
+    let mut cur = &mut v;
+    for k in path {
+        cur = match k.parse::<usize>() {
+            Ok(i) => &mut cur[i],
+            Err(_) => &mut cur[*k],
+        };
+    }
+    *cur = new;
+    v
+}
+
+#[test]
+fn restored_states_are_rebuilt_or_refused() {
+    let iso = running();
+    let json = serde_json::to_value(&iso).unwrap();
+    // unchanged: accepted and bit-identical afterwards
+    let back: Isolator = serde_json::from_value(json.clone()).unwrap();
+    assert_eq!(back, iso);
+    // derived fields are rebuilt from the parameters and settings: an edited c h^-a does not
+    // survive, the run goes on as before
+    let edited = edit(&json, &["ch", "0"], Value::from(1e300));
+    let mut a: Isolator = serde_json::from_value(edited).unwrap();
+    let mut b = iso.clone();
+    let inp = Input { x: [0.0, 0.0], ..Input::default() };
+    assert_eq!(a.step_to(301e-5, &inp).unwrap(), b.step_to(301e-5, &inp).unwrap());
+    // inconsistent fields are refused, each with a message naming the field
+    let cases: Vec<(&str, Vec<&str>, Value)> = vec![
+        ("state.h", vec!["h"], Value::from(1.0)),
+        ("state.h", vec!["h"], Value::from(1e-300)),
+        ("state.t", vec!["t"], Value::from(10.0)),
+        ("state.t", vec!["n"], Value::from(10_000_000_000_000_000u64)),
+        ("state", vec!["y", "0"], Value::from(f64::MAX).clone()),
+        ("state", vec!["u0", "1"], Value::from(-1e305)),
+        ("state.between", vec!["between", "1"], Value::from(1.5)),
+        ("state.kinks", vec!["kinks", "0", "level"], Value::from(100_000u64)),
+        ("state.mem", vec!["mem", "0", "ring", "3"], Value::from(0.123)),
+        ("state.mem", vec!["mem", "1", "all"], Value::from(vec![1.0, 2.0])),
+        ("mem", vec!["mem", "0", "head"], Value::from(1000u64)),
+        ("max_step", vec!["settings", "max_step"], Value::from(-1.0)),
+    ];
+    let mut refused = 0;
+    for (field, path, val) in &cases {
+        let edited = edit(&json, path, val.clone());
+        match serde_json::from_value::<Isolator>(edited) {
+            Ok(_) => panic!("edited {path:?} = {val} was accepted"),
+            Err(e) => {
+                let msg = e.to_string();
+                assert!(msg.contains(field), "edited {path:?}: message {msg:?} does not name {field}");
+                refused += 1;
+            }
+        }
+    }
+    assert_eq!(refused, cases.len());
+}
+
+#[test]
+fn overflowing_inputs_are_refused_before_anything_changes() {
+    let iso = running();
+    let mut a = iso.clone();
+    let lim = a.input_limit();
+    assert!(lim > 1e200 && lim < 1e300, "{lim:e}");
+    for x in [1e302, f64::MAX, 2.0 * lim] {
+        let err = a.step_to(301e-5, &Input { x: [x, 0.0], ..Input::default() }).unwrap_err().to_string();
+        assert!(err.contains("at most"), "{err}");
+        assert_eq!(a, iso, "a refused step changed the state");
+    }
+    let err = a.step_to(301e-5, &Input { dx: [0.0, f64::INFINITY], ..Input::default() }).unwrap_err().to_string();
+    assert!(err.contains("der(x2)"), "{err}");
+    // just below the limit: finite
+    let o = a.step_to(301e-5, &Input { x: [0.5 * lim, 0.0], ..Input::default() }).unwrap();
+    assert!(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite(), "{o:?}");
+    assert_eq!(a.clone(), a);
+}
