@@ -55,28 +55,51 @@ fn errors(case: &Case, times: &[f64], got: &[Outputs]) -> (f64, f64) {
     (e1 / m1, e2 / m2)
 }
 
+/// Measured today per case: (F1, F2) with secant slopes, (F1, F2) with exact derivatives.
+/// The tests assert 3x of these.
+const MEASURED: [(&str, [f64; 4]); 4] = [
+    ("step_like", [1.28e-6, 8.32e-8, 3.95e-5, 7.92e-8]),
+    ("resonant_sine", [7.93e-8, 6.99e-8, 7.79e-5, 6.51e-8]),
+    ("nondefault_both_sleeves", [3.80e-5, 1.58e-7, 3.09e-4, 5.62e-5]),
+    ("preloaded_sine", [2.59e-8, 1.63e-8, 1.22e-5, 1.63e-8]),
+];
+
+fn measured(name: &str) -> [f64; 4] {
+    MEASURED.iter().find(|(n, _)| *n == name).map(|(_, m)| *m).unwrap()
+}
+
 #[test]
-fn default_settings_error_below_1e4_on_the_four_cases() {
+fn default_settings_error_on_the_four_cases_within_3x_of_today() {
     let s = Settings::default();
     for case in accuracy_cases() {
+        let m = measured(&case.name);
         let times = regular(case.t_end, s.max_step);
         let got = simulate(&case, &s, &times);
         let (e1, e2) = errors(&case, &times, &got);
         println!("{:<26} h = {:e}: F1 error {e1:.3e}, F2 error {e2:.3e} (secant slopes)", case.name, s.max_step);
-        assert!(e1 <= 1e-4 && e2 <= 1e-4, "{}: {e1:e} {e2:e}", case.name);
+        assert!(e1 <= 3.0 * m[0] && e2 <= 3.0 * m[1], "{}: {e1:e} {e2:e}", case.name);
         let got = simulate_with(&case, &s, &times, Slope::Exact);
         let (e1, e2) = errors(&case, &times, &got);
         println!("{:<26} h = {:e}: F1 error {e1:.3e}, F2 error {e2:.3e} (exact derivatives)", case.name, s.max_step);
         // here the outputs at each communication point see the input continued along its
         // derivative, off by H^2 x''/2, through the direct feedthrough (k + c h^-a omega_0);
         // the state itself is re-solved with the master's next value, so nothing accumulates
-        assert!(e1 <= 5e-4 && e2 <= 1e-4, "{}: {e1:e} {e2:e}", case.name);
+        assert!(e1 <= 3.0 * m[2] && e2 <= 3.0 * m[3], "{}: {e1:e} {e2:e}", case.name);
     }
 }
 
 #[test]
-fn observed_order_on_a_halving_sequence_is_at_least_1_9() {
-    for case in accuracy_cases().into_iter().take(2) {
+fn observed_order_on_a_halving_sequence_is_each_cases_own() {
+    // measured today on h = 4e-5, 2e-5, 1e-5: 4 where the solution is smooth, 2 where the
+    // start at t0 limits it (step-like inputs); asserted to within 0.15 of today's
+    let orders_today: [(&str, [f64; 2]); 4] = [
+        ("step_like", [2.10, 1.98]),
+        ("resonant_sine", [4.02, 3.83]),
+        ("nondefault_both_sleeves", [1.91, 1.82]),
+        ("preloaded_sine", [2.86, 2.81]),
+    ];
+    for case in accuracy_cases() {
+        let today = orders_today.iter().find(|(n, _)| *n == case.name).unwrap().1;
         let mut prev: Option<f64> = None;
         let mut orders = vec![];
         for &h in &[4e-5, 2e-5, 1e-5] {
@@ -91,7 +114,7 @@ fn observed_order_on_a_halving_sequence_is_at_least_1_9() {
             prev = Some(e);
         }
         println!("{:<26} observed orders {orders:?}", case.name);
-        assert!(orders.iter().all(|&o| o >= 1.9), "{}: {orders:?}", case.name);
+        assert!(orders.iter().zip(today).all(|(o, t)| *o >= t - 0.15), "{}: {orders:?} against {today:?}", case.name);
     }
 }
 
@@ -151,7 +174,10 @@ fn irregular_communication_steps_match_regular_ones() {
             times.len()
         );
         assert!(shared_diff <= 1e-12, "{}: {shared_diff:e}", case.name);
-        assert!(e1 <= 1e-4 && e2 <= 1e-4, "{}: {e1:e} {e2:e}", case.name);
+        // measured today (F1, F2 vs exact): 3.71e-6/6.69e-7, 6.83e-7/2.76e-7, 3.80e-5/3.07e-6, 2.35e-7/1.36e-7
+        let today = [("step_like", [3.71e-6, 6.69e-7]), ("resonant_sine", [6.83e-7, 2.76e-7]), ("nondefault_both_sleeves", [3.80e-5, 3.07e-6]), ("preloaded_sine", [2.35e-7, 1.36e-7])];
+        let m = today.iter().find(|(n, _)| *n == case.name).unwrap().1;
+        assert!(e1 <= 3.0 * m[0] && e2 <= 3.0 * m[1], "{}: {e1:e} {e2:e}", case.name);
     }
 }
 
@@ -171,7 +197,9 @@ fn random_communication_steps_with_secant_inputs() {
         let got = simulate(&case, &s, &times);
         let (e1, e2) = errors(&case, &times, &got);
         println!("{:<26} random steps ({} points): F1 error {e1:.3e}, F2 error {e2:.3e}", case.name, times.len());
-        assert!(e1 <= 1e-3 && e2 <= 1e-3, "{}: {e1:e} {e2:e}", case.name);
+        let today = [("step_like", [2.56e-5, 1.21e-5]), ("resonant_sine", [3.80e-4, 3.65e-4]), ("nondefault_both_sleeves", [2.11e-4, 5.13e-5]), ("preloaded_sine", [1.02e-5, 3.81e-6])];
+        let m = today.iter().find(|(n, _)| *n == case.name).unwrap().1;
+        assert!(e1 <= 3.0 * m[0] && e2 <= 3.0 * m[1], "{}: {e1:e} {e2:e}", case.name);
     }
 }
 
@@ -186,7 +214,8 @@ fn compressed_memory_matches_full_memory_over_1e5_steps() {
     let m = b.iter().map(|o| o.f1.abs().max(o.f2.abs())).fold(0.0, f64::max);
     let d = a.iter().zip(&b).map(|(x, y)| (x.f1 - y.f1).abs().max((x.f2 - y.f2).abs())).fold(0.0, f64::max);
     println!("compressed vs full memory over {} steps: {:.3e} relative", times.len() - 1, d / m);
-    assert!(d / m <= 1e-8, "{}", d / m);
+    // measured 7.0e-12
+    assert!(d / m <= 3e-11, "{}", d / m);
 }
 
 #[test]

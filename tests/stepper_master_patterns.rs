@@ -101,20 +101,65 @@ fn rounded_points_keep_the_regular_grid_and_accuracy() {
 }
 
 /// Point 2: sub-steps (communication step H > max_step) against one internal step per point
-/// (max_step = H), order-1 and order-1+2 input derivatives.
+/// (max_step = H), order-1 and order-1+2 input derivatives. The input over a communication
+/// step is the Taylor polynomial of the master's sample at its start plus `e s^q` through the
+/// master's value at its end (`Isolator::interval_response`).
 #[test]
 fn substeps_lose_nothing_against_one_step_per_point() {
-    for case in accuracy_cases().into_iter().take(2) {
-        for &hc in &[1e-4, 1e-3] {
-            let pts = regular(0.0, case.t_end, hc);
-            for order in [1, 2] {
-                let (e_sub, n_sub) = run(&case, &Settings::default(), &pts, order);
-                let (e_one, n_one) = run(&case, &Settings { max_step: hc, ..Settings::default() }, &pts, order);
-                println!(
-                    "{:<14} H = {hc:e}, order {order}: max_step 1e-5: {e_sub:.3e} ({n_sub} steps); max_step = H: {e_one:.3e} ({n_one} steps)",
-                    case.name
-                );
-            }
+    // (case, H, order) -> measured (max_step 1e-5, max_step = H); asserted: the sub-stepped run
+    // at most the one-step run and at most 3x today's value. Before: 5.1e-4 / 1.0e-2 at
+    // H = 1e-4 (step-like / 550 Hz, order 1), unchanged by the max_step = H figures.
+    let table: [(usize, f64, usize, f64, f64); 8] = [
+        (0, 1e-4, 1, 4.97e-6, 1.28e-4),
+        (0, 1e-4, 2, 1.03e-7, 1.28e-4),
+        (0, 1e-3, 1, 6.31e-3, 9.02e-3),
+        (0, 1e-3, 2, 5.04e-4, 4.58e-3),
+        (1, 1e-4, 1, 5.89e-4, 8.71e-4),
+        (1, 1e-4, 2, 3.03e-5, 8.71e-4),
+        // 550 Hz at H = 1e-3: 1.8 points per period, beyond what samples can carry (both runs
+        // are off by 20-45 % of the peak): only today's value is guarded
+        (1, 1e-3, 1, 4.39e-1, 4.26e-1),
+        (1, 1e-3, 2, 2.54e-1, 1.92e-1),
+    ];
+    let cases = accuracy_cases();
+    for &(ci, hc, order, m_sub, m_one) in &table {
+        let case = &cases[ci];
+        let pts = regular(0.0, case.t_end, hc);
+        let (e_sub, n_sub) = run(case, &Settings::default(), &pts, order);
+        let (e_one, n_one) = run(case, &Settings { max_step: hc, ..Settings::default() }, &pts, order);
+        println!(
+            "{:<14} H = {hc:e}, order {order}: max_step 1e-5: {e_sub:.3e} ({n_sub} steps); max_step = H: {e_one:.3e} ({n_one} steps)",
+            case.name
+        );
+        assert!(e_sub <= 3.0 * m_sub && e_one <= 3.0 * m_one, "{}: {e_sub:e} {e_one:e}", case.name);
+        if !(ci == 1 && hc == 1e-3) {
+            assert!(e_sub <= e_one, "{} H = {hc}: sub-stepping lost accuracy: {e_sub:e} > {e_one:e}", case.name);
         }
     }
+}
+
+/// The interval correction reaches into the far-history modes when a communication step
+/// holds more levels than the exact recent window (H = 1e-3 s: 100 levels): compressed and
+/// full memory agree.
+#[test]
+fn long_intervals_compressed_equals_full_memory() {
+    use fractional_isolator::stepper::Memory;
+    let case = &accuracy_cases()[0];
+    let pts = regular(0.0, case.t_end, 1e-3);
+    let s = Settings::default();
+    let run_outs = |st: &Settings| {
+        let mut iso = Isolator::new(&case.params, st, 0.0, 0.0, 0.0).unwrap();
+        let mut v = vec![];
+        for w in pts.windows(2) {
+            iso.step_to(w[1], &sample(case, w[0], 1)).unwrap();
+            v.push(iso.outputs_with(sample(case, w[1], 1).x));
+        }
+        v
+    };
+    let a = run_outs(&s);
+    let b = run_outs(&Settings { memory: Memory::Full, ..s });
+    let m = b.iter().map(|o| o.f1.abs().max(o.f2.abs())).fold(0.0, f64::max);
+    let d = a.iter().zip(&b).map(|(x, y)| (x.f1 - y.f1).abs().max((x.f2 - y.f2).abs())).fold(0.0, f64::max) / m;
+    println!("communication step 1e-3 s, compressed vs full memory: {d:.2e}");
+    assert!(d <= 1e-9, "{d:e}");
 }

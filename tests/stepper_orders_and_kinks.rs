@@ -60,11 +60,7 @@ fn run(p: &Params, s: &Settings, sig: &Signal, h: f64, t_end: f64, kink: f64) ->
     let ex = exact(p, sig, &ts);
     let peak = ex.iter().map(|r| r.0.abs().max(r.1.abs())).fold(0.0, f64::max);
     let err: Vec<f64> = ex.iter().zip(&got).map(|(r, o)| (o.0 - r.0).abs().max((o.1 - r.1).abs()) / peak).collect();
-    if std::env::var("KINK_DEBUG").is_ok() {
-        for i in 1..=12 {
-            println!("  n = {i}: F1 err {:.2e} F2 err {:.2e}", (got[i].0 - ex[i].0).abs() / peak, (got[i].1 - ex[i].1).abs() / peak);
-        }
-    }
+
     let max = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0, f64::max);
     Errors {
         first: max(&mut err[..=10].iter().copied()),
@@ -73,24 +69,83 @@ fn run(p: &Params, s: &Settings, sig: &Signal, h: f64, t_end: f64, kink: f64) ->
     }
 }
 
+/// x1 rising by 1 mm over the first communication step h and (almost) flat after: the
+/// ramp a held step gives a master that sends derivatives, as exponentials the reference
+/// takes exactly: `A (e^{e t} - 1)` switched on at 0 and `-A (e^{e t} - 1)` at h.
+fn ramp_over_first_step(h: f64) -> Signal {
+    use fractional_isolator::reference::ExpTerm;
+    use num_complex::Complex64;
+    let eps = 1.0;
+    let a = 1e-3 / (eps * h);
+    let part = |amp: f64| Excitation {
+        x0: 0.0,
+        terms: vec![ExpTerm { amp: Complex64::new(amp, 0.0), rate: Complex64::new(eps, 0.0) }, ExpTerm { amp: Complex64::new(-amp, 0.0), rate: Complex64::new(0.0, 0.0) }],
+    };
+    Signal { parts: vec![(0.0, part(a)), (h, part(-a))] }
+}
+
 #[test]
-fn startup_probe() {
+fn extreme_parameters_run_and_a_ramp_over_the_first_step_leaves_no_persistent_error() {
     let s = Settings::default();
     let h = s.max_step;
-    let a: f64 = std::env::var("PROBE_ALPHA").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5);
-    let tc: f64 = std::env::var("PROBE_T").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
-    let c: f64 = std::env::var("PROBE_C").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
-    let p = Params { alpha1: a, alpha2: a, c1: 2.4e5 * c, c2: 1.6e5 * c, ..Params::default() };
-    let start = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, tc))] };
-    let e0 = run(&p, &s, &start, h, 0.002, 0.0);
-    println!("probe alpha {a} T {tc}: first 10 {:.2e} all {:.2e}", e0.first, e0.all);
+    let e = run(&Params::default(), &s, &ramp_over_first_step(h), h, 0.02, h);
+    println!("ramp over the first step: all {:.2e}, >= 1 ms after {:.2e}", e.all, e.late);
+    // measured 3.47e-3 / 7.81e-5 (before the kink corrections: 1.6e-3 persistent)
+    assert!(e.all <= 1.0e-2 && e.late <= 2.3e-4, "{:e} {:e}", e.all, e.late);
+    // (name, parameters, settings, bound on the error over the run, bound after 1 ms): 3x
+    // of what is measured today (in the comment)
+    let sets: Vec<(&str, Params, Settings, f64, f64)> = vec![
+        // 31 internal steps per max_step; 5.57e-6 / 5.1e-10
+        ("m = 1e-6 kg", Params { m: 1e-6, ..Params::default() }, s, 1.7e-5, 1.6e-9),
+        // 22 substeps; the internal mode at sqrt(2e12/0.44) = 2.1e6 rad/s (340 kHz) is kept
+        // stable (h omega <= 1) but not resolved: 4.71e-4 / 4.71e-4
+        ("k1 = k2 = 1e12 N/m", Params { k1: 1e12, k2: 1e12, ..Params::default() }, s, 1.5e-3, 1.5e-3),
+        // no fractional damping: 4.21e-8 / 4.21e-8
+        ("c = 0", Params { c1: 0.0, c2: 0.0, ..Params::default() }, s, 1.3e-7, 1.3e-7),
+        // 4 substeps, communication step 1e-4 s: 8.17e-3 / 4.59e-3
+        ("max_step = 1e-3", Params::default(), Settings { max_step: 1e-3, ..s }, 2.5e-2, 1.4e-2),
+    ];
+    for (what, p, st, b_all, b_late) in &sets {
+        let sig = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, 2e-3))] };
+        let hc = if st.max_step > 1e-4 { 1e-4 } else { h };
+        let e = run(p, st, &sig, hc, 0.02, 0.0);
+        println!("{what:<20}: substeps {:>6}: first 10 {:.2e}, all {:.2e}, >= 1 ms {:.2e}", st.substeps(p), e.first, e.all, e.late);
+        assert!(e.all <= *b_all && e.late <= *b_late, "{what}: {:e} {:e}", e.all, e.late);
+    }
+    // alpha = 0.999 (36 substeps) runs; the exact reference is not usable this close to 1
+    // (its branch-cut integral returns forces 3e4 times k0 X), so the check is physical: the
+    // forces relax towards the static k0 X and stay finite
+    let p = Params { alpha1: 0.999, alpha2: 0.999, ..Params::default() };
+    let sig = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, 2e-3))] };
+    let mut iso = Isolator::new(&p, &s, 0.0, 0.0, 0.0).unwrap();
+    let mut o = iso.outputs();
+    for n in 0..2000u64 {
+        let t = n as f64 * h;
+        o = iso.step_to(t + h, &Input { x: [sig.value(t), 0.0], dx: [sig.derivative(t), 0.0], ..Input::default() }).unwrap();
+    }
+    let k0x = p.k0() * sig.value(0.02);
+    println!("alpha = 0.999: F2(20 ms) = {:.4e} N, k0 x1 = {k0x:.4e} N", o.f2);
+    assert!((o.f2 - k0x).abs() <= 0.03 * k0x && (o.f1 + o.f2).abs() <= 1e-3 * k0x, "{o:?}");
 }
 
 #[test]
 fn every_order_with_kinks_at_the_start_and_at_5_ms() {
     let s = Settings::default();
     let h = s.max_step;
-    for &(a1, a2) in &[(0.02, 0.02), (0.15, 0.15), (0.3, 0.3), (0.5, 0.5), (0.6, 0.85), (0.65, 0.65), (0.8, 0.8), (0.9, 0.9), (0.95, 0.95)] {
+    // measured today: (first 10, all, >= 1 ms) after the kink at t0, (all, >= 1 ms) after the
+    // kink at 5 ms; each asserted at 3x
+    let table: [((f64, f64), [f64; 5]); 9] = [
+        ((0.02, 0.02), [4.62e-8, 1.46e-7, 1.45e-7, 3.61e-8, 3.44e-8]),
+        ((0.15, 0.15), [1.97e-7, 2.46e-7, 2.26e-7, 4.83e-7, 3.05e-8]),
+        ((0.3, 0.3), [7.61e-6, 7.61e-6, 6.92e-7, 5.90e-6, 5.31e-8]),
+        ((0.5, 0.5), [8.58e-4, 8.58e-4, 2.91e-7, 3.54e-4, 1.35e-7]),
+        ((0.6, 0.85), [2.52e-3, 2.52e-3, 2.99e-6, 1.39e-3, 7.58e-7]),
+        ((0.65, 0.65), [1.80e-2, 1.80e-2, 4.95e-7, 9.50e-3, 1.09e-7]),
+        ((0.8, 0.8), [3.80e-3, 3.80e-3, 5.48e-6, 2.68e-3, 4.02e-6]),
+        ((0.9, 0.9), [8.28e-4, 8.28e-4, 9.33e-6, 6.53e-4, 7.77e-6]),
+        ((0.95, 0.95), [1.16e-3, 1.16e-3, 1.00e-5, 1.01e-3, 8.90e-6]),
+    ];
+    for &((a1, a2), m) in &table {
         let p = Params { alpha1: a1, alpha2: a2, ..Params::default() };
         let start = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, 1e-3))] };
         let mid = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, 2e-3)), (5e-3, Excitation::step_like(0.0, 0.5e-3, 1e-3))] };
@@ -100,5 +155,9 @@ fn every_order_with_kinks_at_the_start_and_at_5_ms() {
             "alpha {a1}/{a2}: substeps {}; kink at t0: first 10 {:.2e}, all {:.2e}, >= 1 ms {:.2e}; kink at 5 ms: all {:.2e}, >= 6 ms {:.2e}",
             s.substeps(&p), e0.first, e0.all, e0.late, e1.all, e1.late
         );
+        let got = [e0.first, e0.all, e0.late, e1.all, e1.late];
+        for (g, b) in got.iter().zip(m) {
+            assert!(*g <= 3.0 * b, "alpha {a1}/{a2}: {got:?} against measured {m:?}");
+        }
     }
 }

@@ -93,3 +93,20 @@ fn overflowing_inputs_are_refused_before_anything_changes() {
     assert!(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite(), "{o:?}");
     assert_eq!(a.clone(), a);
 }
+
+/// Instances with equal orders and horizons share their tables, and the tables go with the
+/// last instance that uses them (nothing stays allocated in the cache).
+#[test]
+fn shared_tables_do_not_outlive_their_instances() {
+    // an order no other test uses (tests run in parallel threads of this process)
+    let p = Params { alpha1: 0.4321, alpha2: 0.4321, ..Params::default() };
+    let s = Settings::default();
+    let a = Isolator::new(&p, &s, 0.0, 0.0, 0.0).unwrap();
+    let b = Isolator::new(&p, &s, 0.0, 1e-3, 0.0).unwrap();
+    assert_eq!(fractional_isolator::stepper::cached_kernels().iter().filter(|&&x| x == 0.4321).count(), 1);
+    // the per-instance bytes count the shared tables once per instance: an upper bound
+    assert!(a.state_bytes() > 20_000 && a.state_bytes() < 80_000, "{}", a.state_bytes());
+    drop(a);
+    drop(b);
+    assert!(!fractional_isolator::stepper::cached_kernels().contains(&0.4321));
+}

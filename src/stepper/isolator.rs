@@ -272,14 +272,23 @@ fn numerov_residual(n: u64, b: f64) -> f64 {
 /// all live instances that use the same pair (weights and modes are immutable; building them
 /// costs ~0.1 ms and ~13 kB per element). The cache holds weak references, so tables are
 /// freed with the last instance that uses them.
-fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
-    use std::sync::{Mutex, Weak};
-    type Cache = Vec<((u64, u64), Weak<ElementKernel>)>;
-    static CACHE: Mutex<Cache> = Mutex::new(Vec::new());
-    let key = (a.to_bits(), horizon.to_bits());
+type KernelCache = Vec<((u64, u64), std::sync::Weak<ElementKernel>)>;
+static KERNEL_CACHE: std::sync::Mutex<KernelCache> = std::sync::Mutex::new(Vec::new());
+
+fn kernel_cache() -> std::sync::MutexGuard<'static, KernelCache> {
     // a poisoned lock only means another thread panicked while holding it; the cache is a
     // plain list of weak references and stays consistent
-    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    KERNEL_CACHE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The orders of the element tables in the shared cache (for tests and diagnostics).
+pub fn cached_kernels() -> Vec<f64> {
+    kernel_cache().iter().map(|((a, _), _)| f64::from_bits(*a)).collect()
+}
+
+fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+    let key = (a.to_bits(), horizon.to_bits());
+    let mut cache = kernel_cache();
     cache.retain(|(_, w)| w.strong_count() > 0);
     if let Some(k) = cache.iter().find(|(k, _)| *k == key).and_then(|(_, w)| w.upgrade()) {
         return k;
@@ -293,6 +302,24 @@ fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
 #[derive(Debug)]
 struct Kernel {
     el: [Arc<ElementKernel>; 2],
+}
+
+impl Drop for Kernel {
+    /// Tables that no other instance uses leave the cache with this instance, so nothing
+    /// outlives the last instance (a weak reference would keep the allocation alive).
+    fn drop(&mut self) {
+        let mut cache = kernel_cache();
+        cache.retain(|(_, w)| {
+            let mine = self.el.iter().any(|e| {
+                let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
+                std::ptr::eq(w.as_ptr(), Arc::as_ptr(e)) && Arc::strong_count(e) == own
+            });
+            !mine && w.strong_count() > 0
+        });
+        if cache.is_empty() {
+            *cache = Vec::new();
+        }
+    }
 }
 
 /// History of `v = u - u(t0)` for one element.
@@ -1672,7 +1699,8 @@ mod tests {
                 mem.push(&k, Memory::Compressed, v[n], n as u64);
             }
             println!("a = {a}: compressed vs full convolution over {n_total} steps: {:.3e} relative", worst / scale);
-            assert!(worst / scale <= 1e-8, "a = {a}: {:e}", worst / scale);
+            // measured 1.1e-11 .. 3.6e-11 (a = 0.075 .. 0.3)
+            assert!(worst / scale <= 1.2e-10, "a = {a}: {:e}", worst / scale);
         }
     }
 

@@ -7,4 +7,4 @@ pub mod soe;
 pub mod starting_weights;
 pub mod weights;
 
-pub use isolator::{Input, Isolator, IsolatorState, Memory, Outputs, Settings, MAX_HORIZON_STEPS};
+pub use isolator::{cached_kernels, Input, Isolator, IsolatorState, Memory, Outputs, Settings, MAX_HORIZON_STEPS};

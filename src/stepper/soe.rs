@@ -82,10 +82,11 @@ mod tests {
     }
     #[test]
     fn soe_matches_recursive_weights() {
-        for &(a, p) in &[(0.15, 4), (0.3, 4), (0.075, 4), (0.15, 3), (0.9, 4), (0.5, 2)] {
+        // (a, BDF order, measured today): asserted at 3x
+        for &(a, p, today) in &[(0.15, 4, 6.8e-10), (0.3, 4, 1.1e-9), (0.075, 4, 7.7e-10), (0.15, 3, 6.8e-10), (0.9, 4, 4.8e-9), (0.5, 2, 1.7e-9)] {
             let e = check(a, p, 64, 1e9, 1_000_000);
             eprintln!("a={a} p={p}: modes {} max rel err {e:e}", far_modes(a, p, 64, 1e9).len());
-            assert!(e < 1e-8, "a={a} p={p}: {e:e}");
+            assert!(e < 3.0 * today, "a={a} p={p}: {e:e}");
         }
     }
 }

@@ -84,9 +84,13 @@ mod tests {
     }
     #[test]
     fn weights_sum_to_zero() {
-        // delta(1)^a = 0: the weights sum to zero (slowly: tail ~ n^-a)
-        let w = weights(0.5, 3, 200_000);
+        // delta(1)^a = 0: the weights sum to zero, slowly. The partial sum is the coefficient
+        // of zeta^N in delta(zeta)^a / (1 - zeta) = (1 - zeta)^(a-1) q(zeta)^a with q(1) = 1,
+        // i.e. N^-a / Gamma(1-a) (1 + O(1/N)) (Darboux)
+        let (a, n) = (0.5, 200_000usize);
+        let w = weights(a, 3, n);
         let s: f64 = w.iter().sum();
-        assert!(s.abs() < 2e-3, "{s}");
+        let expected = (n as f64).powf(-a) / crate::special::gamma(1.0 - a);
+        assert!(((s - expected) / expected).abs() < 1e-4, "{s} vs {expected}");
     }
 }
