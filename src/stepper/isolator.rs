@@ -52,7 +52,7 @@ pub fn bdf_order(alpha: f64) -> usize {
 }
 /// Number of exact recent weights `L`.
 pub const RECENT: usize = 64;
-const _: () = assert!(RECENT % LANES == 0);
+const _: () = assert!(RECENT.is_multiple_of(LANES));
 /// Number of steps over which the starting correction is applied (it decays like n^{-1-a}).
 pub const CORRECTION_LEN: usize = 1024;
 
@@ -218,7 +218,7 @@ impl ElementKernel {
         let mut far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
         let mut far_d: Vec<f64> = modes.iter().map(|m| -(-m.x).exp_m1()).collect();
         // pad to whole vector lanes with inert modes (N = v each step, weight 0)
-        while far_c.len() % LANES != 0 {
+        while !far_c.len().is_multiple_of(LANES) {
             far_c.push(0.0);
             far_d.push(1.0);
         }
@@ -1381,7 +1381,7 @@ impl Isolator {
             self.st.f_first += comb(&iv.df[0]);
         }
         for back in 0..3u64 {
-            if n >= back + n_start + 1 {
+            if n > back + n_start {
                 let j = idx(n - back);
                 if back < 2 {
                     self.st.y[back as usize] += comb(&iv.dy[j]);

@@ -1,5 +1,8 @@
 //! The long-memory time stepper: convolution-quadrature weights (`weights`), their
 //! sum-of-exponentials far-history form (`soe`), and the `Isolator` itself (`isolator`).
+// Comparisons are written `!(x <= bound)` on purpose: NaN fails them and is refused. Index
+// loops over the two elements / lanes read as the equations they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 mod interpolation;
 pub mod isolator;
 mod lanes;
