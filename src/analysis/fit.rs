@@ -5,8 +5,14 @@
 //! **Data** (CSV, [`parse_csv`]): a header line naming the columns, then one row per
 //! frequency. `f_hz` is required; then any of the pairs `k12_mag,k12_phase_deg`
 //! (cross-point), `k11_mag,k11_phase_deg`, `k22_mag,k22_phase_deg` (driving points), in any
-//! order: magnitudes in N/m, phases in degrees. Lines starting with `#` and blank lines are
-//! ignored.
+//! order: magnitudes in N/m, phases in degrees. Any one column is accepted (K11 or K22
+//! alone determine all seven parameters; K12 alone cannot tell element 1 from element 2).
+//! Lines starting with `#` and blank lines are ignored. `fractional-isolator spectrum
+//! --for-fit` writes this format.
+//!
+//! **Fit quality**: a fit whose residuals are above rounding and systematic (lag-1
+//! autocorrelation along frequency above [`FIT_MISFIT_AUTOCORRELATION`]) does not reach the
+//! data's noise level: [`FitReport::warning`] says so and `reaches_noise_level` is false.
 //!
 //! **Objective**: for every row j and column K present, the complex log residual
 //! `ln(K_model(i w_j) / K_data_j) = ln|K_model/K_data| + i (phase difference, wrapped)`,
@@ -32,7 +38,7 @@
 //! [`linearised_std`] gives the Cramér–Rao standard deviations for a grid.
 //!
 //! **Determinability** ([`FitReport`]): standard errors from the Jacobian at the solution
-//! (`cov = sigma^2 (J^T J)^+`, sigma = rms residual floored at `FIT_SIGMA_FLOOR`), the
+//! (`cov = sigma^2 (J^T J)^+`, sigma = the residuals' own rms, no floor), the
 //! singular values of J, parameter correlations; a parameter with relative standard error
 //! above `FIT_UNDETERMINED_REL_STD` or loading a singular direction is reported as not
 //! determined. K12 is symmetric under swapping the elements ([`Params::swapped`]), which is
@@ -44,12 +50,21 @@
 use super::AnalysisError;
 use crate::params::Params;
 use crate::stiffness::cpow;
-use crate::tolerances::{FIT_EQUIVALENT_CHI2, FIT_SCREEN_KEEP, FIT_SCREEN_LINES, FIT_SCREEN_PATIENCE, FIT_PATIENCE, FIT_POLISH_MAX_MOVE, FIT_PRIOR_ROW_WEIGHT, FIT_SIGMA_FLOOR, FIT_SINGULAR_RATIO, FIT_TOL, FIT_UNDETERMINED_REL_STD};
+use crate::tolerances::{FIT_EQUIVALENT_CHI2, FIT_SCREEN_KEEP, FIT_SCREEN_LINES, FIT_SCREEN_PATIENCE, FIT_PATIENCE, FIT_POLISH_MAX_MOVE, FIT_PRIOR_ROW_WEIGHT, FIT_SINGULAR_RATIO, FIT_TOL, FIT_UNDETERMINED_REL_STD};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{storage::Owned, DMatrix, DVector, Dyn};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+
+/// rms residual below which a fit counts as exact (noise-free data fitted to rounding):
+/// no misfit warning, whatever the residuals' correlation.
+pub const FIT_EXACT_RMS: f64 = 1e-9;
+/// Lag-1 residual autocorrelation above which the residuals are systematic, not noise
+/// (white noise on n lines gives 0 +- 1/sqrt(n): 0.07 at 200 lines, so 0.5 is 7 sigma).
+pub const FIT_MISFIT_AUTOCORRELATION: f64 = 0.5;
+/// Fewest lines on which the autocorrelation is judged.
+pub const FIT_MISFIT_MIN_LINES: usize = 20;
 
 /// Which transfer function a column holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -438,6 +453,16 @@ pub struct FitReport {
     pub rms_residual: f64,
     /// largest |residual|
     pub max_residual: f64,
+    /// lag-1 autocorrelation of the residuals along frequency: ~0 (within a few
+    /// 1/sqrt(n_frequencies)) when they are measurement noise, near 1 when the model misses
+    /// the data systematically
+    pub residual_autocorrelation: f64,
+    /// false when the fit does not reach the data's noise level (see `warning`)
+    pub reaches_noise_level: bool,
+    /// why the fit is not to be trusted, when it is not: residuals above the rounding level
+    /// (`FIT_EXACT_RMS`) that are systematic (`residual_autocorrelation` above
+    /// `FIT_MISFIT_AUTOCORRELATION`, on at least `FIT_MISFIT_MIN_LINES` lines)
+    pub warning: Option<String>,
     /// linearised standard errors, relative (sigma_p / p), in the order of Params::NAMES
     pub rel_std: [f64; 7],
     /// correlation matrix of the parameters (rows/columns in Params::NAMES order)
@@ -688,12 +713,28 @@ pub fn fit(data: &Measurement, opts: &FitOptions) -> Result<FitReport, AnalysisE
     fit_with(data, opts, NoiseModel::ComplexRelative)
 }
 
+/// An end point of the multi-start search.
+#[derive(Clone)]
+struct Candidate {
+    /// rms of the data residuals (no prior rows) at `theta`
+    rms: f64,
+    /// transformed parameters reached
+    theta: DVector<f64>,
+    /// the start point it came from
+    start: Params,
+    /// a primary start (algebraic or [`start_values`]) rather than a variant of one
+    primary: bool,
+    /// the optimiser's termination at the last accepted stage
+    termination: String,
+}
+
 /// [`fit`] with the residuals weighted for the error model `noise`.
 ///
 /// Strategy: every candidate start (or `opts.start`) is run through a short regularised
-/// LM on at most `FIT_SCREEN_LINES` lines; the `FIT_SCREEN_KEEP` best end points (by data
-/// residual) are then converged on all lines, regularised and then with the prior weight
-/// continued to zero; the best final data residual wins.
+/// LM on at most `FIT_SCREEN_LINES` lines ([`screen`]); the `FIT_SCREEN_KEEP` best end
+/// points (by data residual) are then converged on all lines, regularised and then with the
+/// prior weight continued to zero ([`converge`]); the best final data residual wins
+/// ([`choose`]).
 pub fn fit_with(data: &Measurement, opts: &FitOptions, noise: NoiseModel) -> Result<FitReport, AnalysisError> {
     let starts = match opts.start {
         Some(p) => {
@@ -702,85 +743,99 @@ pub fn fit_with(data: &Measurement, opts: &FitOptions, noise: NoiseModel) -> Res
         }
         None => candidate_starts(data),
     };
-    let lm = LevenbergMarquardt::new().with_ftol(FIT_TOL).with_xtol(FIT_TOL).with_gtol(FIT_TOL).with_patience(FIT_PATIENCE);
-    // stage 1: screening on a decimated spectrum
-    let mut screened: Vec<(f64, DVector<f64>, Params, bool)> = Vec::new();
-    if starts.len() > 1 {
-        let sub = decimate(data, FIT_SCREEN_LINES);
-        let lm_s = LevenbergMarquardt::new().with_ftol(1e-10).with_xtol(1e-10).with_gtol(1e-12).with_patience(FIT_SCREEN_PATIENCE);
-        for (st, primary) in &starts {
-            let mut prob = Problem::new(&sub, st, noise);
-            prob.prior = Some((to_theta(st), FIT_PRIOR_ROW_WEIGHT));
-            let (prob, _) = lm_s.minimize(prob);
-            let c = prob.data_rms(prob.theta.as_slice());
-            if c.is_finite() {
-                screened.push((c, prob.theta.clone(), *st, *primary));
-            }
-        }
-        screened.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // the best FIT_SCREEN_KEEP, and the best primary start in any case
-        let bp = screened.iter().position(|c| c.3);
-        let mut keep: Vec<_> = screened.iter().take(FIT_SCREEN_KEEP).cloned().collect();
-        if let Some(i) = bp.filter(|&i| i >= FIT_SCREEN_KEEP) {
-            keep.push(screened[i].clone());
-        }
-        screened = keep;
+    let screened = if starts.len() > 1 {
+        screen(data, &starts, noise)
     } else {
-        screened.push((0.0, DVector::from_row_slice(&to_theta(&starts[0].0)), starts[0].0, true));
-    }
-    // stage 2: full data
-    let mut finals: Vec<(f64, DVector<f64>, Params, String, bool)> = Vec::new();
-    for (_, th0, st, primary) in &screened {
-        let mut prob = Problem::new(data, st, noise);
-        prob.theta = th0.clone();
+        vec![Candidate { rms: 0.0, theta: DVector::from_row_slice(&to_theta(&starts[0].0)), start: starts[0].0, primary: true, termination: String::new() }]
+    };
+    let finals: Vec<Candidate> = screened.iter().filter_map(|c| converge(data, c, noise)).collect();
+    let best = choose(data, finals)?;
+    report(data, best, noise, starts.len())
+}
+
+/// Stage 1: a short regularised LM from every start on a decimated spectrum; returns the
+/// `FIT_SCREEN_KEEP` best end points and the best primary one in any case.
+fn screen(data: &Measurement, starts: &[(Params, bool)], noise: NoiseModel) -> Vec<Candidate> {
+    let sub = decimate(data, FIT_SCREEN_LINES);
+    let lm_s = LevenbergMarquardt::new().with_ftol(1e-10).with_xtol(1e-10).with_gtol(1e-12).with_patience(FIT_SCREEN_PATIENCE);
+    let mut screened: Vec<Candidate> = Vec::new();
+    for (st, primary) in starts {
+        let mut prob = Problem::new(&sub, st, noise);
         prob.prior = Some((to_theta(st), FIT_PRIOR_ROW_WEIGHT));
-        let (prob, rep) = lm.minimize(prob);
-        if !rep.objective_function.is_finite() {
-            continue;
-        }
-        // polish from the end point (MINPACK often stops at ftol first)
-        let (prob2, rep2) = lm.minimize(prob);
-        let mut theta = prob2.theta.clone();
-        let mut termination = format!("{:?}", rep2.termination);
-        // continuation in the prior weight w/10, w/100, w/1e4, 0, each stage accepted
-        // only if it stays within FIT_POLISH_MAX_MOVE of the previous one: along a valley
-        // the data leave free, the unregularised fit drifts to degenerate limits (huge
-        // mass, alpha -> 0 or 1) that fit the noise marginally better.
-        for &wt in &[FIT_PRIOR_ROW_WEIGHT * 0.1, FIT_PRIOR_ROW_WEIGHT * 0.01, FIT_PRIOR_ROW_WEIGHT * 1e-4, 0.0] {
-            let mut pol = Problem::new(data, st, noise);
-            pol.theta = theta.clone();
-            if wt > 0.0 {
-                pol.prior = Some((to_theta(st), wt));
-            }
-            let (pol, rep) = lm.minimize(pol);
-            let moved = pol.theta.iter().zip(theta.iter()).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-            if !(rep.objective_function.is_finite() && moved <= FIT_POLISH_MAX_MOVE) {
-                break;
-            }
-            theta = pol.theta.clone();
-            termination = format!("{:?}", rep.termination);
-        }
-        let c = pol_rms(data, st, noise, theta.as_slice());
-        if c.is_finite() {
-            finals.push((c, theta, *st, termination, *primary));
+        let (prob, rep) = lm_s.minimize(prob);
+        let rms = prob.data_rms(prob.theta.as_slice());
+        if rms.is_finite() {
+            screened.push(Candidate { rms, theta: prob.theta.clone(), start: *st, primary: *primary, termination: format!("{:?}", rep.termination) });
         }
     }
-    // the lowest residual wins, unless a primary start's end point is not significantly
-    // worse (sum of squares within FIT_EQUIVALENT_CHI2 residual variances): then the data
-    // cannot tell them apart and the end point reached from a primary start is kept (the
-    // variants' end points can slide along a direction the data leave free, e.g. alpha ->
-    // 0 with K12 alone, fitting the noise marginally better)
+    screened.sort_by(|a, b| a.rms.total_cmp(&b.rms));
+    let best_primary = screened.iter().position(|c| c.primary);
+    let mut keep: Vec<Candidate> = screened.iter().take(FIT_SCREEN_KEEP).cloned().collect();
+    if let Some(i) = best_primary.filter(|&i| i >= FIT_SCREEN_KEEP) {
+        keep.push(screened[i].clone());
+    }
+    keep
+}
+
+/// Stage 2: converges a screened end point on all lines: regularised LM, a polish, then
+/// the continuation in the prior weight w/10, w/100, w/1e4, 0, each stage accepted only if
+/// it stays within FIT_POLISH_MAX_MOVE of the previous one (along a valley the data leave
+/// free, the unregularised fit drifts to degenerate limits, huge mass, alpha -> 0 or 1,
+/// that fit the noise marginally better). `None` if the fit leaves the finite values.
+fn converge(data: &Measurement, c: &Candidate, noise: NoiseModel) -> Option<Candidate> {
+    let lm = LevenbergMarquardt::new().with_ftol(FIT_TOL).with_xtol(FIT_TOL).with_gtol(FIT_TOL).with_patience(FIT_PATIENCE);
+    let st = &c.start;
+    let mut prob = Problem::new(data, st, noise);
+    prob.theta = c.theta.clone();
+    prob.prior = Some((to_theta(st), FIT_PRIOR_ROW_WEIGHT));
+    let (prob, rep) = lm.minimize(prob);
+    if !rep.objective_function.is_finite() {
+        return None;
+    }
+    // polish from the end point (MINPACK often stops at ftol first)
+    let (prob2, rep2) = lm.minimize(prob);
+    let mut theta = prob2.theta.clone();
+    let mut termination = format!("{:?}", rep2.termination);
+    for &wt in &[FIT_PRIOR_ROW_WEIGHT * 0.1, FIT_PRIOR_ROW_WEIGHT * 0.01, FIT_PRIOR_ROW_WEIGHT * 1e-4, 0.0] {
+        let mut pol = Problem::new(data, st, noise);
+        pol.theta = theta.clone();
+        if wt > 0.0 {
+            pol.prior = Some((to_theta(st), wt));
+        }
+        let (pol, rep) = lm.minimize(pol);
+        let moved = pol.theta.iter().zip(theta.iter()).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        if !(rep.objective_function.is_finite() && moved <= FIT_POLISH_MAX_MOVE) {
+            break;
+        }
+        theta = pol.theta.clone();
+        termination = format!("{:?}", rep.termination);
+    }
+    let rms = pol_rms(data, st, noise, theta.as_slice());
+    rms.is_finite().then(|| Candidate { rms, theta, start: *st, primary: c.primary, termination })
+}
+
+/// The lowest residual wins, unless a primary start's end point is not significantly
+/// worse (sum of squares within FIT_EQUIVALENT_CHI2 residual variances): then the data
+/// cannot tell them apart and the end point reached from a primary start is kept (the
+/// variants' end points can slide along a direction the data leave free, e.g. alpha -> 0
+/// with K12 alone, fitting the noise marginally better).
+fn choose(data: &Measurement, mut finals: Vec<Candidate>) -> Result<Candidate, AnalysisError> {
     let nres = (2 * data.f_hz.len() * data.columns.len()) as f64;
-    let imin = (0..finals.len()).min_by(|&a, &b| finals[a].0.total_cmp(&finals[b].0)).ok_or_else(|| AnalysisError::Numerical("no start point led to a finite fit".into()))?;
-    let ssr_min = finals[imin].0.powi(2) * nres;
+    let imin = (0..finals.len()).min_by(|&a, &b| finals[a].rms.total_cmp(&finals[b].rms)).ok_or_else(|| AnalysisError::Numerical("no start point led to a finite fit".into()))?;
+    let ssr_min = finals[imin].rms.powi(2) * nres;
     let var = ssr_min / (nres - 7.0).max(1.0);
     let pick = (0..finals.len())
-        .filter(|&i| finals[i].4 && finals[i].0.powi(2) * nres <= ssr_min + FIT_EQUIVALENT_CHI2 * var)
-        .min_by(|&a, &b| finals[a].0.total_cmp(&finals[b].0))
+        .filter(|&i| finals[i].primary && finals[i].rms.powi(2) * nres <= ssr_min + FIT_EQUIVALENT_CHI2 * var)
+        .min_by(|&a, &b| finals[a].rms.total_cmp(&finals[b].rms))
         .unwrap_or(imin);
-    let (_, theta, start, termination, _) = finals.swap_remove(pick);
-    let prob = Problem::new(data, &start, noise);
-    let Assessment { params, rms, max_residual, rel_std, correlation, singular_values, mut undetermined, m } = assess(&prob, theta.as_slice())?;
+    Ok(finals.swap_remove(pick))
+}
+
+/// The report of the chosen end point: statistics ([`assess`]), the K12-only ambiguity,
+/// the misfit warning.
+fn report(data: &Measurement, best: Candidate, noise: NoiseModel, starts_tried: usize) -> Result<FitReport, AnalysisError> {
+    let prob = Problem::new(data, &best.start, noise);
+    let Assessment { params, rms, max_residual, rel_std, correlation, singular_values, mut undetermined, m, autocorrelation } = assess(&prob, best.theta.as_slice())?;
     let columns: Vec<Which> = data.columns.iter().map(|c| c.0).collect();
     let interchangeable = columns.iter().all(|w| *w == Which::K12);
     let swapped = params.swapped();
@@ -794,6 +849,13 @@ pub fn fit_with(data: &Measurement, opts: &FitOptions, noise: NoiseModel) -> Res
             }
         }
     }
+    let lines = data.f_hz.len();
+    let warning = (rms > FIT_EXACT_RMS && lines >= FIT_MISFIT_MIN_LINES && autocorrelation > FIT_MISFIT_AUTOCORRELATION).then(|| {
+        format!(
+            "the fit does not reach the data's noise level: its residuals (rms {rms:.2e}) are systematic, not noise (lag-1 autocorrelation {autocorrelation:.2} along frequency; measurement noise gives ~0 +- {:.2}); the model, the error model or the start does not fit these data and the parameters are not to be trusted",
+            1.0 / (lines as f64).sqrt()
+        )
+    });
     Ok(FitReport {
         params,
         k0: params.k0(),
@@ -802,11 +864,14 @@ pub fn fit_with(data: &Measurement, opts: &FitOptions, noise: NoiseModel) -> Res
             let (s1, s2) = (rel_std[1], rel_std[2]);
             (w1 * w1 * s1 * s1 + w2 * w2 * s2 * s2 + 2.0 * w1 * w2 * s1 * s2 * correlation[1][2]).max(0.0).sqrt()
         },
-        start,
+        start: best.start,
         columns,
-        n_frequencies: data.f_hz.len(),
+        n_frequencies: lines,
         rms_residual: rms,
         max_residual,
+        residual_autocorrelation: autocorrelation,
+        reaches_noise_level: warning.is_none(),
+        warning,
         rel_std,
         correlation,
         singular_values,
@@ -814,8 +879,8 @@ pub fn fit_with(data: &Measurement, opts: &FitOptions, noise: NoiseModel) -> Res
         interchangeable_elements: interchangeable,
         swapped_alternative: if interchangeable { Some(swapped) } else { None },
         swapped_rms_residual: swapped_rms,
-        termination,
-        starts_tried: starts.len(),
+        termination: best.termination,
+        starts_tried,
     })
 }
 
@@ -832,6 +897,9 @@ struct Assessment {
     singular_values: Vec<f64>,
     undetermined: Vec<Undetermined>,
     m: usize,
+    /// lag-1 autocorrelation of the data residuals along frequency (pooled over the
+    /// columns and the magnitude / phase parts)
+    autocorrelation: f64,
 }
 
 /// Residual statistics, linearised standard errors and undetermined parameters at theta.
@@ -843,7 +911,9 @@ fn assess(prob: &Problem, theta: &[f64]) -> Result<Assessment, AnalysisError> {
     let rms = (r.norm_squared() / m as f64).sqrt();
     let max_residual = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     let dof = (m as f64 - 7.0).max(1.0);
-    let sigma = (r.norm_squared() / dof).sqrt().max(FIT_SIGMA_FLOOR);
+    // the residuals' own level (no floor: a noise-free fit has standard errors at its
+    // rounding level, not at an assumed measurement noise)
+    let sigma = (r.norm_squared() / dof).sqrt().max(f64::MIN_POSITIVE);
     let svd = jac.svd(false, true);
     let mut sv: Vec<(f64, usize)> = svd.singular_values.iter().cloned().zip(0..).collect();
     sv.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -870,7 +940,7 @@ fn assess(prob: &Problem, theta: &[f64]) -> Result<Assessment, AnalysisError> {
     for i in 0..7 {
         let mut why = Vec::new();
         if !(rel_std[i] <= FIT_UNDETERMINED_REL_STD) {
-            why.push(format!("relative standard error {:.3} (> {})", rel_std[i], FIT_UNDETERMINED_REL_STD));
+            why.push(format!("relative standard error {:.3e} (> {})", rel_std[i], FIT_UNDETERMINED_REL_STD));
         }
         for &(s, k) in &sv {
             if s < smax * FIT_SINGULAR_RATIO && vt[(k, i)].abs() > 0.3 {
@@ -881,7 +951,27 @@ fn assess(prob: &Problem, theta: &[f64]) -> Result<Assessment, AnalysisError> {
             undetermined.push(Undetermined { name: Params::NAMES[i].to_string(), reason: why.join("; ") });
         }
     }
-    Ok(Assessment { params, rms, max_residual, rel_std, correlation, singular_values: sv.iter().map(|s| s.0).collect(), undetermined, m })
+    let autocorrelation = residual_autocorrelation(&r, prob.data.f_hz.len(), prob.data.columns.len());
+    Ok(Assessment { params, rms, max_residual, rel_std, correlation, singular_values: sv.iter().map(|s| s.0).collect(), undetermined, m, autocorrelation })
+}
+
+/// Lag-1 autocorrelation `sum r_j r_{j+1} / sum r_j^2` of the data residuals along
+/// frequency, pooled over the `ncol` columns and the two parts (rows are laid out column
+/// by column, then frequency by frequency, magnitude then phase).
+fn residual_autocorrelation(r: &DVector<f64>, nf: usize, ncol: usize) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 0..ncol {
+        for part in 0..2 {
+            let at = |j: usize| r[2 * (k * nf + j) + part];
+            for j in 0..nf {
+                den += at(j) * at(j);
+                if j + 1 < nf {
+                    num += at(j) * at(j + 1);
+                }
+            }
+        }
+    }
+    if den > 0.0 { num / den } else { 0.0 }
 }
 
 #[cfg(test)]

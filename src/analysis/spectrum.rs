@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 /// `n` log-spaced frequencies from `lo` to `hi` (inclusive). Errors unless
 /// `0 < lo <= hi` finite and `n >= 1` (`n = 1` requires `lo = hi`).
 pub fn log_grid(lo: f64, hi: f64, n: usize) -> Result<Vec<f64>, AnalysisError> {
+    Ok(log_grid_iter(lo, hi, n)?.collect())
+}
+
+/// [`log_grid`] as an iterator (no table in memory: for long grids written as they go).
+pub fn log_grid_iter(lo: f64, hi: f64, n: usize) -> Result<impl Iterator<Item = f64>, AnalysisError> {
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
         return Err(AnalysisError::BadArgument(format!(
             "frequency range {lo}..{hi} Hz: need finite 0 < f_lo <= f_hi"
@@ -22,11 +27,8 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Result<Vec<f64>, AnalysisError> {
     if n == 0 || (n == 1 && hi != lo) {
         return Err(AnalysisError::BadArgument(format!("{n} points for {lo}..{hi} Hz: need n >= 2 (or n = 1 with f_lo = f_hi)")));
     }
-    if n == 1 {
-        return Ok(vec![lo]);
-    }
     let (a, b) = (lo.ln(), hi.ln());
-    Ok((0..n).map(|j| if j == n - 1 { hi } else { (a + (b - a) * j as f64 / (n - 1) as f64).exp() }).collect())
+    Ok((0..n).map(move |j| if j == n - 1 { hi } else if j == 0 { lo } else { (a + (b - a) * j as f64 / (n - 1) as f64).exp() }))
 }
 
 /// One row of a spectrum.
@@ -44,32 +46,65 @@ pub struct SpectrumRow {
 }
 
 /// `|Kij|/k0` and phases at the frequencies `f` [Hz]. Errors: invalid parameters, a
-/// frequency that is negative or not finite.
+/// frequency that is negative, not finite or too high to evaluate (see [`spectrum_at`]).
 pub fn spectrum(p: &Params, f: &[f64]) -> Result<Vec<SpectrumRow>, AnalysisError> {
     p.validate().map_err(crate::Error::from)?;
+    f.iter().map(|&f| spectrum_at(p, f)).collect()
+}
+
+/// Highest frequency [Hz] [`spectrum_at`] evaluates: above it `m (2 pi f)^2` leaves the
+/// double-precision range.
+pub const SPECTRUM_MAX_HZ: f64 = 1e150;
+
+/// One row of [`spectrum`] (`p` already validated). Where the direct quotients of
+/// `crate::stiffness` overflow (|Z|^2 beyond 1.8e308, from ~1e76 Hz for the default
+/// bushing) the row is evaluated in logarithms, `ln K12 = ln P1 + ln P2 - ln Z` (and the
+/// like for K11, K22), which holds up to [`SPECTRUM_MAX_HZ`].
+pub fn spectrum_at(p: &Params, f: f64) -> Result<SpectrumRow, AnalysisError> {
+    if !(f.is_finite() && f >= 0.0) {
+        return Err(AnalysisError::BadArgument(format!("frequency {f} Hz: need finite f >= 0")));
+    }
+    if f > SPECTRUM_MAX_HZ {
+        return Err(AnalysisError::BadArgument(format!("frequency {f:e} Hz: too high to evaluate in double precision (m (2 pi f)^2 overflows); need f <= {SPECTRUM_MAX_HZ:e} Hz")));
+    }
     let k0 = p.k0();
-    f.iter()
-        .map(|&f| {
-            if !(f.is_finite() && f >= 0.0) {
-                return Err(AnalysisError::BadArgument(format!("frequency {f} Hz: need finite f >= 0")));
-            }
-            let k = if f == 0.0 {
-                let c = Complex64::new(k0, 0.0);
-                crate::stiffness::Stiffness { p1: c, p2: c, z: c, k11: c, k12: c, k22: c }
-            } else {
-                p.stiffness_hz(f)
-            };
-            Ok(SpectrumRow {
-                f_hz: f,
-                k11_norm: k.k11.norm() / k0,
-                k11_phase_deg: k.k11.arg().to_degrees(),
-                k12_norm: k.k12.norm() / k0,
-                k12_phase_deg: k.k12.arg().to_degrees(),
-                k22_norm: k.k22.norm() / k0,
-                k22_phase_deg: k.k22.arg().to_degrees(),
-            })
-        })
-        .collect()
+    let row = |k11: Complex64, k12: Complex64, k22: Complex64| SpectrumRow {
+        f_hz: f,
+        k11_norm: k11.norm() / k0,
+        k11_phase_deg: k11.arg().to_degrees(),
+        k12_norm: k12.norm() / k0,
+        k12_phase_deg: k12.arg().to_degrees(),
+        k22_norm: k22.norm() / k0,
+        k22_phase_deg: k22.arg().to_degrees(),
+    };
+    if f == 0.0 {
+        let c = Complex64::new(k0, 0.0);
+        return Ok(row(c, c, c));
+    }
+    let k = p.stiffness_hz(f);
+    let direct = row(k.k11, k.k12, k.k22);
+    if [direct.k11_norm, direct.k11_phase_deg, direct.k12_norm, direct.k12_phase_deg, direct.k22_norm, direct.k22_phase_deg].iter().all(|v| v.is_finite()) {
+        return Ok(direct);
+    }
+    // logarithmic evaluation: every factor is finite, their quotient's norm is not
+    let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
+    let ls = s.ln();
+    let p1 = p.k1 + p.c1 * (ls * p.alpha1).exp();
+    let p2 = p.k2 + p.c2 * (ls * p.alpha2).exp();
+    let ms2 = Complex64::new(-p.m * (2.0 * std::f64::consts::PI * f).powi(2), 0.0);
+    let lz = (ms2 + p1 + p2).ln();
+    let (l1, l2) = (p1.ln(), p2.ln());
+    let lk = |l: Complex64| -> (f64, f64) { ((l.re - k0.ln()).exp(), l.im.to_degrees()) };
+    let (a11, b11) = lk(l1 + (ms2 + p2).ln() - lz);
+    let (a12, b12) = lk(l1 + l2 - lz);
+    let (a22, b22) = lk(l2 + (ms2 + p1).ln() - lz);
+    let wrapped = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;
+    let r = SpectrumRow { f_hz: f, k11_norm: a11, k11_phase_deg: wrapped(b11), k12_norm: a12, k12_phase_deg: wrapped(b12), k22_norm: a22, k22_phase_deg: wrapped(b22) };
+    if [r.k11_norm, r.k11_phase_deg, r.k12_norm, r.k12_phase_deg, r.k22_norm, r.k22_phase_deg].iter().all(|v| v.is_finite()) {
+        Ok(r)
+    } else {
+        Err(AnalysisError::Numerical(format!("spectrum at {f:e} Hz is not finite")))
+    }
 }
 
 /// The quadrant-II root and the K12 residue in the article's notation (Eq. 11-13).

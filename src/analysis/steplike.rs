@@ -33,10 +33,11 @@ pub struct StepLike {
 }
 
 impl StepLike {
-    /// Errors unless X is finite and T finite and > 0.
+    /// Errors unless X is finite and nonzero and T finite and > 0 (X = 0 has the zero
+    /// response, and the errors, relative to k0 X, are undefined).
     pub fn new(x: f64, t_const: f64) -> Result<StepLike, AnalysisError> {
-        if !x.is_finite() {
-            return Err(AnalysisError::BadArgument(format!("step height X = {x}: need a finite value [m]")));
+        if !x.is_finite() || x == 0.0 {
+            return Err(AnalysisError::BadArgument(format!("step height X = {x}: need a finite, nonzero value [m] (X = 0 gives the zero response; errors are relative to k0 X)")));
         }
         if !(t_const.is_finite() && t_const > 0.0) {
             return Err(AnalysisError::BadArgument(format!("time constant T = {t_const}: need finite T > 0 [s]")));
