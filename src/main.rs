@@ -10,7 +10,8 @@
 //! memory). Exit codes: 0 success (also when the reader of a pipe closes it early, as
 //! `| head` does: the output then ends quietly); 1 the output could not be written (disk
 //! full, ...); 2 a refused argument, parameter file or data file, or a result that is not
-//! a finite number (with a message on stderr naming the cause).
+//! a finite number (with a message on stderr naming the cause); 3 `fit` wrote its report
+//! but the fit does not reach the data's noise level (the warning on stderr says why).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use fractional_isolator::analysis::fit::{fit_with, parse_csv, FitOptions, FitReport, NoiseModel};
@@ -26,7 +27,7 @@ use std::f64::consts::PI;
 use std::io::{self, BufWriter, Write};
 use std::process::ExitCode;
 
-const AFTER_HELP: &str = "Exit codes: 0 success (also when a pipe's reader closes early); 1 the output could not be written; 2 refused input (argument, parameter file, data) or a result that is not a finite number.\nInstall: `cargo install --path .` puts fractional-isolator on PATH (~/.cargo/bin); or run target/release/fractional-isolator.";
+const AFTER_HELP: &str = "Exit codes: 0 success (also when a pipe's reader closes early); 1 the output could not be written; 2 refused input (argument, parameter file, data) or a result that is not a finite number; 3 fit's report written, but the fit does not reach the data's noise level.\nInstall: `cargo install --path .` puts fractional-isolator on PATH (~/.cargo/bin); or run target/release/fractional-isolator.";
 
 #[derive(Parser)]
 #[command(name = "fractional-isolator", version, about = "Tuned, fractionally damped elastomeric isolator: the seed article's analysis (spectra, poles, relaxation estimate, step-like response, parameter identification)", after_help = AFTER_HELP)]
@@ -61,10 +62,10 @@ struct SpectrumArgs {
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     freqs: Option<Vec<f64>>,
     /// lowest frequency of the log range [Hz]
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
     f_lo: f64,
     /// highest frequency of the log range [Hz]
-    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true)]
     f_hi: f64,
     /// number of points of the log range
     #[arg(long, default_value_t = 200)]
@@ -80,19 +81,19 @@ struct EstimateArgs {
     #[command(flatten)]
     common: Common,
     /// band over which |K_r| is fitted: lowest frequency [Hz]
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
     fit_lo: f64,
     /// ... highest frequency [Hz]
-    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true)]
     fit_hi: f64,
     /// ... number of log-spaced points
     #[arg(long, default_value_t = 200)]
     fit_n: usize,
     /// grid of the error epsilon (Eq. 18): lowest frequency [Hz]
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
     grid_lo: f64,
     /// ... highest frequency [Hz]
-    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1000.0, allow_hyphen_values = true)]
     grid_hi: f64,
     /// ... number of log-spaced points
     #[arg(long, default_value_t = 200)]
@@ -101,7 +102,7 @@ struct EstimateArgs {
     #[arg(long)]
     table: bool,
     /// instead of the summary, the impulse responses h, h_v, h_r (exact, Eq. 15), h_r_hat (Eq. 19) on 0..T_END s
-    #[arg(long, value_name = "T_END", allow_negative_numbers = true)]
+    #[arg(long, value_name = "T_END", allow_hyphen_values = true)]
     impulse: Option<f64>,
 }
 
@@ -110,13 +111,13 @@ struct SteplikeArgs {
     #[command(flatten)]
     common: Common,
     /// step height X [m] (nonzero; negative for a step the other way)
-    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1e-3, allow_hyphen_values = true)]
     x: f64,
     /// time constant T [s]
-    #[arg(long, default_value_t = 2e-3, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 2e-3, allow_hyphen_values = true)]
     tc: f64,
     /// end time [s]
-    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.06, allow_hyphen_values = true)]
     t_end: f64,
     /// number of time intervals
     #[arg(long, default_value_t = 600)]
@@ -177,6 +178,8 @@ enum Failure {
     Refused(String),
     /// the output could not be written: exit code 1 (a closed pipe: quiet, exit code 0)
     Output(io::Error),
+    /// `fit` wrote its report but does not reach the data's noise level: exit code 3
+    Misfit(String),
 }
 
 impl From<io::Error> for Failure {
@@ -464,11 +467,11 @@ fn cmd_fit(a: FitArgs, w: &mut dyn Write) -> Res {
     if let Some(o) = &a.out {
         std::fs::write(o, serde_json::to_string_pretty(&r.params).unwrap_or_default() + "\n").map_err(|e| format!("cannot write {o}: {e}"))?;
     }
-    if let Some(warn) = &r.warning {
-        let _ = writeln!(io::stderr(), "warning: {warn}");
-    }
     writeln!(w, "{}", serde_json::to_string_pretty(&r).unwrap_or_default())?;
-    Ok(())
+    match &r.warning {
+        Some(warn) => Err(Failure::Misfit(warn.clone())),
+        None => Ok(()),
+    }
 }
 
 fn run(cli: Cli, w: &mut dyn Write) -> Res {
@@ -490,12 +493,9 @@ fn main() -> ExitCode {
     let stdout = io::stdout();
     let mut w = BufWriter::with_capacity(1 << 16, stdout.lock());
     let r = run(cli, &mut w).and_then(|()| w.flush().map_err(Failure::from));
-    // a refusal after some rows: what was written so far still goes out
+    // a refusal after some rows, a misfit after the report: what was written still goes out
     let r = match r {
-        Err(Failure::Refused(m)) => match w.flush() {
-            Ok(()) => Err(Failure::Refused(m)),
-            Err(e) => Err(Failure::Output(e)),
-        },
+        Err(f @ (Failure::Refused(_) | Failure::Misfit(_))) => w.flush().map_err(Failure::from).and(Err(f)),
         other => other,
     };
     match r {
@@ -508,6 +508,10 @@ fn main() -> ExitCode {
         Err(Failure::Refused(m)) => {
             let _ = writeln!(io::stderr(), "error: {m}");
             ExitCode::from(2)
+        }
+        Err(Failure::Misfit(m)) => {
+            let _ = writeln!(io::stderr(), "warning: {m}");
+            ExitCode::from(3)
         }
     }
 }

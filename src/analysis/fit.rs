@@ -940,7 +940,11 @@ fn assess(prob: &Problem, theta: &[f64]) -> Result<Assessment, AnalysisError> {
     for i in 0..7 {
         let mut why = Vec::new();
         if !(rel_std[i] <= FIT_UNDETERMINED_REL_STD) {
-            why.push(format!("relative standard error {:.3e} (> {})", rel_std[i], FIT_UNDETERMINED_REL_STD));
+            if rel_std[i] > 1e100 {
+                why.push("relative standard error unbounded (the parameter moves along an exact null direction of the Jacobian)".to_string());
+            } else {
+                why.push(format!("relative standard error {:.3e} (> {})", rel_std[i], FIT_UNDETERMINED_REL_STD));
+            }
         }
         for &(s, k) in &sv {
             if s < smax * FIT_SINGULAR_RATIO && vt[(k, i)].abs() > 0.3 {
