@@ -8,6 +8,7 @@
   version="0.1.0"
   license="MIT"
   generationTool="FractionalIsolator build.rs (hand-written modelDescription)"
+  generationDateAndTime="2026-12-16T00:00:00Z"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
 
@@ -82,17 +83,17 @@
     <!-- index 6 -->
     <ScalarVariable name="m" valueReference="10" causality="parameter" variability="fixed" initial="exact"
       description="Internal mass, m &gt; 0">
-      <Real unit="kg" start="0.44" min="0"/>
+      <Real unit="kg" start="0.44" min="5e-324"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="k1" valueReference="11" causality="parameter" variability="fixed" initial="exact"
       description="Stiffness of element 1 (inner sleeve side), k1 &gt; 0">
-      <Real unit="N/m" start="2400000" min="0"/>
+      <Real unit="N/m" start="2400000" min="5e-324"/>
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="k2" valueReference="12" causality="parameter" variability="fixed" initial="exact"
       description="Stiffness of element 2 (outer sleeve side), k2 &gt; 0">
-      <Real unit="N/m" start="1600000" min="0"/>
+      <Real unit="N/m" start="1600000" min="5e-324"/>
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="c1" valueReference="13" causality="parameter" variability="fixed" initial="exact"
@@ -107,17 +108,17 @@
     <!-- index 11 -->
     <ScalarVariable name="alpha1" valueReference="15" causality="parameter" variability="fixed" initial="exact"
       description="Fractional order of element 1, 0 &lt; alpha1 &lt; 1">
-      <Real unit="1" start="0.15" min="0" max="1"/>
+      <Real unit="1" start="0.15" min="5e-324" max="0.9999999999999999"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="alpha2" valueReference="16" causality="parameter" variability="fixed" initial="exact"
       description="Fractional order of element 2, 0 &lt; alpha2 &lt; 1">
-      <Real unit="1" start="0.15" min="0" max="1"/>
+      <Real unit="1" start="0.15" min="5e-324" max="0.9999999999999999"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="max_step" valueReference="20" causality="parameter" variability="fixed" initial="exact"
-      description="Largest internal time step of the solver; every communication step is integrated exactly to its end with internal steps no longer than this">
-      <Real unit="s" start="1e-05" min="0"/>
+      description="Largest internal time step of the solver, max_step &gt; 0 (no min is declared: FMI 2.0 has no exclusive bound); every communication step is integrated exactly to its end with internal steps no longer than this">
+      <Real unit="s" start="1e-05"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="horizon" valueReference="21" causality="parameter" variability="fixed" initial="exact"

@@ -112,11 +112,14 @@ impl Model {
 
     /// The outputs at the current time with the current inputs (direct feedthrough of inputs
     /// changed since the last step included).
+    /// A zero is reported as +0 (the rest state's F2 = -F1 would otherwise print -0.0).
     pub fn outputs(&self) -> Outputs {
-        match &self.isolator {
+        let o = match &self.isolator {
             Some(iso) => iso.outputs_with(self.x),
             None => self.equilibrium(),
-        }
+        };
+        // x + 0.0 is x for every x except -0.0, which becomes +0.0
+        Outputs { f1: o.f1 + 0.0, f2: o.f2 + 0.0, y: o.y + 0.0 }
     }
 
     /// The current value of a Real variable.
@@ -312,12 +315,18 @@ impl Model {
             if let Some(span) = span {
                 s.horizon_steps = horizon_steps(span, self.max_step);
                 if !(s.horizon_steps <= MAX_HORIZON_STEPS) {
-                    let what = if self.horizon > 0.0 { format!("parameter horizon = {:e} s", self.horizon) } else { format!("the stop time span {span:e} s of fmi2SetupExperiment") };
+                    // in the FMU's own terms: the parameters (horizon, max_step [s]) or the stop time that would work
+                    let (what, fix) = if self.horizon > 0.0 {
+                        (format!("parameter horizon = {:e} s", self.horizon), "set horizon")
+                    } else {
+                        (format!("the stop time span {span:e} s of fmi2SetupExperiment"), "give a stop time (or parameter horizon)")
+                    };
+                    let span_max = (MAX_HORIZON_STEPS - 1024.0) / 2.0 * self.max_step;
+                    let max_step_min = round_up(2.0 * span / (MAX_HORIZON_STEPS - 1024.0));
                     return Err(FmiError::arg(format!(
-                        "{what} needs {:e} internal steps of max_step = {:e} s: allowed at most {MAX_HORIZON_STEPS:e} internal steps (horizon <= {:e} s)",
+                        "{what} needs {:e} internal steps of max_step = {:e} s: allowed at most {MAX_HORIZON_STEPS:e} internal steps; {fix} <= {span_max:.3e} s after startTime, or raise parameter max_step to >= {max_step_min:.3e} s",
                         s.horizon_steps,
                         self.max_step,
-                        MAX_HORIZON_STEPS / 2.0 * self.max_step
                     )));
                 }
             }
@@ -361,15 +370,35 @@ impl Model {
                 )));
             }
         }
+        // the horizon set by the user, in seconds after startTime, is checked here in the
+        // FMU's terms (the stepper's own limit, 2 horizon/max_step + 1024 internal steps,
+        // lies up to ~3x further and would name its internal step count)
+        let horizon_end = self.start_time + self.horizon;
+        if self.horizon > 0.0 && self.time + h > horizon_end + time_tol(horizon_end) {
+            return Err(FmiError::arg(format!(
+                "a step of {h:e} s from t = {:e} s would pass the design horizon of the compressed memory: parameter horizon = {:e} s after startTime = {} s; set horizon >= {:.3e} s (the length of the whole run) or horizon = 0 to derive it from the stop time of fmi2SetupExperiment",
+                self.time,
+                self.horizon,
+                self.start_time,
+                round_up(self.time + h - self.start_time)
+            )));
+        }
         let iso = self
             .isolator
             .as_mut()
             .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
+        let design_steps = iso.settings().horizon_steps;
         let input = Input { x: self.x, dx: self.dx };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
+        let (horizon, stop) = (self.horizon, self.stop_time);
         iso.step_to(t + h, &input).map_err(|e| match e {
+            // without horizon and stop time the stepper's default design horizon applies
+            Error::Step { ref reason, .. } if reason.contains("design horizon") && horizon == 0.0 && stop.is_none() => FmiError::arg(format!(
+                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
+                round_up(2.0 * (t + h - self.start_time))
+            )),
             Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
             e => FmiError::internal(format!("the solver failed: {e}")),
         })?;
@@ -414,6 +443,13 @@ impl Model {
         }
         Ok(())
     }
+}
+
+/// `x > 0` rounded up to 3 significant digits (a suggested value that works when printed
+/// with `{:.3e}`).
+fn round_up(x: f64) -> f64 {
+    let e = 10f64.powf(x.log10().floor() - 2.0);
+    (x / e).ceil() * e
 }
 
 /// Number of internal steps for a time span: enough for every communication step to add one

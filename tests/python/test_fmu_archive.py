@@ -1,0 +1,191 @@
+"""The FMU archive as shipped: built here by scripts/build-fmu (a failed build fails the
+test; nothing is skipped), then checked for size, stripped binary, LICENSE, the glibc
+level of the binary, generationDateAndTime, declared parameter ranges against what the FMU
+refuses, and the sign of a zero output.
+"""
+import math
+import pathlib
+import re
+import subprocess
+import zipfile
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from helpers import REPO
+
+FMU = REPO / "target" / "fmu" / "FractionalIsolator.fmu"
+SO = "binaries/linux64/FractionalIsolator.so"
+GLIBC_LEVEL = (2, 17)  # scripts/build-fmu links against glibc 2.17 (manylinux2014)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    r = subprocess.run([str(REPO / "scripts" / "build-fmu")], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, f"scripts/build-fmu failed:\n{r.stdout}\n{r.stderr}"
+    assert FMU.exists()
+    d = tmp_path_factory.mktemp("archive")
+    return str(FMU), extract(str(FMU), str(d))
+
+
+def test_archive_is_small_and_the_binary_stripped(built):
+    fmu, d = built
+    size = FMU.stat().st_size
+    so = pathlib.Path(d) / SO
+    so_size = so.stat().st_size
+    print(f"FMU {size} bytes, .so {so_size} bytes")
+    # measured 295 kB and 604 kB (the .so with debug information was 8.06 MB)
+    assert size < 900_000
+    assert so_size < 1_800_000
+    sections = subprocess.run(["readelf", "-S", "-W", str(so)], capture_output=True, text=True, check=True).stdout
+    assert ".debug_" not in sections and ".symtab" not in sections, "binary is not stripped"
+    # still exports the 34 fmi2 functions
+    dyn = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
+    assert len(set(re.findall(r"\s(fmi2\w+)$", dyn, re.M))) >= 34
+
+
+def test_binary_needs_at_most_glibc_2_17(built):
+    _, d = built
+    dyn = subprocess.run(["objdump", "-T", f"{d}/{SO}"], capture_output=True, text=True, check=True).stdout
+    versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", dyn)}
+    assert versions, "no GLIBC_ symbol versions found (objdump output changed?)"
+    print("highest GLIBC_ version needed:", ".".join(map(str, max(versions))))
+    assert max(versions) <= GLIBC_LEVEL, f"needs GLIBC_{'.'.join(map(str, max(versions)))}"
+
+
+def test_license_is_in_the_repository_and_the_fmu(built):
+    fmu, _ = built
+    md = read_model_description(fmu)
+    assert md.license == "MIT"
+    text = (REPO / "LICENSE").read_text()
+    assert text.startswith("MIT License")
+    with zipfile.ZipFile(fmu) as z:
+        assert z.read("documentation/LICENSE.txt").decode() == text
+        names = set(z.namelist())
+    assert {"modelDescription.xml", SO, "documentation/index.html", "documentation/LICENSE.txt"} <= names
+
+
+def test_generation_date_and_time_is_declared(built):
+    md = read_model_description(built[0])
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", str(md.generationDateAndTime)), md.generationDateAndTime
+
+
+def _trial(md, d, settings, capsys):
+    """Instantiates, sets `settings` in initialization mode, exits it and takes one step of
+    1e-6 s (no stop time). Returns (ok, log text)."""
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    capsys.readouterr()
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="FractionalIsolator", instanceName="range")
+    s.instantiate()
+    ok = True
+    try:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal([vr[k] for k in settings], list(settings.values()))
+        s.exitInitializationMode()
+        if settings.get("max_step", 1.0) >= 1e-7:
+            s.doStep(0.0, 1e-6)
+            out = s.getReal([vr["F1"], vr["F2"], vr["y"]])
+            assert all(math.isfinite(v) for v in out), (settings, out)
+    except Exception:  # fmpy raises on fmi2Error
+        ok = False
+    finally:
+        s.freeInstance()
+    return ok, capsys.readouterr().out
+
+
+def _refused_for(name, log):
+    return re.search(rf"(parameter|setting) {name} = \S+ is out of range", log) is not None
+
+
+def test_declared_ranges_are_what_the_fmu_accepts(built, capsys):
+    """Every declared min/max of a Real parameter is inclusive (FMI 2.0): at the bound the
+    parameter's own range check passes, the next double outside it is refused with a
+    message naming the parameter. (Limits that combine parameters, such as today's
+    stability bound on max_step, are separate refusals with their own message.)"""
+    fmu, d = built
+    md = read_model_description(fmu)
+    checked = 0
+    for v in md.modelVariables:
+        if v.causality != "parameter" or v.type != "Real":
+            continue
+        for bound, outward in ((v.min, -math.inf), (v.max, math.inf)):
+            if bound is None:
+                continue
+            b = float(bound)
+            ok, log = _trial(md, d, {v.name: b}, capsys)
+            assert not _refused_for(v.name, log), f"{v.name} = {bound} (declared bound) refused: {log}"
+            outside = math.nextafter(b, outward)
+            ok, log = _trial(md, d, {v.name: outside}, capsys)
+            assert not ok and _refused_for(v.name, log), f"{v.name} = {outside!r} (outside the declared {bound}): {log}"
+            checked += 1
+    # m, k1, k2, c1, c2, alpha1 (min, max), alpha2 (min, max), horizon (max_step: > 0, no
+    # inclusive bound to declare)
+    assert checked == 10, checked
+
+
+def test_zero_output_is_positive_zero(built):
+    fmu, d = built
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="FractionalIsolator", instanceName="zero")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0, stopTime=0.01)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    f1, f2, y = s.getReal([vr["F1"], vr["F2"], vr["y"]])
+    s.freeInstance()
+    assert (f1, f2, y) == (0.0, 0.0, 0.0)
+    assert all(math.copysign(1.0, v) == 1.0 for v in (f1, f2, y)), (f1, f2, y)
+
+
+def _slave(md, d, name):
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="FractionalIsolator", instanceName=name)
+    s.instantiate()
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_horizon_is_refused_in_the_fmus_terms(built, capsys):
+    """The parameter horizon [s] is where the run stops (not ~3x later), and every message
+    names the FMU's parameter, its unit and a value that works."""
+    fmu, d = built
+    md = read_model_description(fmu)
+    s, vr = _slave(md, d, "horizon")
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["horizon"]], [0.01])
+    s.exitInitializationMode()
+    t, h = 0.0, 1e-4
+    for _ in range(100):  # up to the horizon: fine
+        s.doStep(t, h)
+        t += h
+    capsys.readouterr()
+    with pytest.raises(Exception):
+        s.doStep(t, h)
+    log = capsys.readouterr().out
+    assert "parameter horizon = 1e-2 s" in log and "set horizon >= 1.010e-2 s" in log, log
+    s.freeInstance()
+    # a stop time the compressed memory cannot be designed for: what to set instead
+    s, vr = _slave(md, d, "stop")
+    s.setupExperiment(startTime=0.0, stopTime=1e10)
+    s.enterInitializationMode()
+    capsys.readouterr()
+    with pytest.raises(Exception):
+        s.exitInitializationMode()
+    log = capsys.readouterr().out
+    assert "stop time span 1e10 s" in log and "<= 5.000e9 s" in log and "raise parameter max_step to >= 2.010e-5 s" in log, log
+    s.setReal([vr["max_step"]], [2.01e-5])  # the value the message gives works
+    s.exitInitializationMode()
+    s.freeInstance()
+    # neither horizon nor stop time: the solver's default design span, in seconds
+    s, vr = _slave(md, d, "default")
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    capsys.readouterr()
+    with pytest.raises(Exception):
+        s.doStep(0.0, 1e5)
+    log = capsys.readouterr().out
+    assert "set parameter horizon to the length of the run in s (e.g. horizon = 2.000e5 s or more)" in log, log
+    s.freeInstance()
