@@ -1,4 +1,4 @@
-//! Dynamic stiffness spectra (article Eq. 2 as corrected in model.md, Fig. 4/5) and the
+//! Dynamic stiffness spectra (article Eq. 2 as corrected in docs/model.md, Fig. 4/5) and the
 //! pole report (Eq. 11-13).
 //!
 //! `K11 = P1 (m s^2 + P2)/Z`, `K12 = P1 P2/Z`, `K22 = P2 (m s^2 + P1)/Z` at `s = i 2 pi f`,
