@@ -485,21 +485,16 @@ pub struct FitReport {
 
 /// The measurement-error model the residuals are weighted for (generalised least squares:
 /// each residual divided by its standard deviation, up to the common noise level).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum NoiseModel {
     /// relative error of the complex value: `K (1 + eps (g1 + i g2))`, i.e. the same
     /// standard deviation for the relative magnitude error and the phase error in rad
     /// (the default; unweighted least squares in `ln K`)
+    #[default]
     ComplexRelative,
     /// relative errors of magnitude and of the phase angle: `|K| (1 + eps g1)`,
     /// `phase (1 + eps g2)`; the phase residual is divided by `max(|phase|, floor_rad)`
     RelativePhase { floor_rad: f64 },
-}
-
-impl Default for NoiseModel {
-    fn default() -> Self {
-        NoiseModel::ComplexRelative
-    }
 }
 
 impl NoiseModel {
@@ -811,7 +806,7 @@ fn converge(data: &Measurement, c: &Candidate, noise: NoiseModel) -> Option<Cand
         termination = format!("{:?}", rep.termination);
     }
     let rms = pol_rms(data, st, noise, theta.as_slice());
-    rms.is_finite().then(|| Candidate { rms, theta, start: *st, primary: c.primary, termination })
+    rms.is_finite().then_some(Candidate { rms, theta, start: *st, primary: c.primary, termination })
 }
 
 /// The lowest residual wins, unless a primary start's end point is not significantly
@@ -939,7 +934,7 @@ fn assess(prob: &Problem, theta: &[f64]) -> Result<Assessment, AnalysisError> {
     let mut undetermined = Vec::new();
     for i in 0..7 {
         let mut why = Vec::new();
-        if !(rel_std[i] <= FIT_UNDETERMINED_REL_STD) {
+        if rel_std[i].is_nan() || rel_std[i] > FIT_UNDETERMINED_REL_STD {
             if rel_std[i] > 1e100 {
                 why.push("relative standard error unbounded (the parameter moves along an exact null direction of the Jacobian)".to_string());
             } else {

@@ -314,7 +314,7 @@ impl Model {
             };
             if let Some(span) = span {
                 s.horizon_steps = horizon_steps(span, self.max_step);
-                if !(s.horizon_steps <= MAX_HORIZON_STEPS) {
+                if s.horizon_steps.is_nan() || s.horizon_steps > MAX_HORIZON_STEPS {
                     // in the FMU's own terms: the parameters (horizon, max_step [s]) or the stop time that would work
                     let (what, fix) = if self.horizon > 0.0 {
                         (format!("parameter horizon = {:e} s", self.horizon), "set horizon")
