@@ -35,7 +35,7 @@ def test_archive_is_small_and_the_binary_stripped(built):
     so = pathlib.Path(d) / SO
     so_size = so.stat().st_size
     print(f"FMU {size} bytes, .so {so_size} bytes")
-    # measured 295 kB and 604 kB (the .so with debug information was 8.06 MB)
+    # measured 317 kB and 653 kB (the .so with debug information was 8.06 MB)
     assert size < 900_000
     assert so_size < 1_800_000
     sections = subprocess.run(["readelf", "-S", "-W", str(so)], capture_output=True, text=True, check=True).stdout
