@@ -1,27 +1,35 @@
 //! `Isolator`: the time stepper for the bushing of article Eq. 1,
-//! `m y'' + P1(D)(y - x1) + P2(D)(y - x2) = 0`, `Pi(D) = ki + ci D^ai`.
+//! `m y'' + P1(D)(y - x1) + P2(D)(y - x2) = 0`, `Pi(D) = ki + ci D^ai`
+//! (docs/model.md: the equations, sign conventions and the article's corrections).
 //!
-//! Scheme, on a uniform internal grid `t_n = t0 + n h` (`h = max_step`):
+//! Scheme, on a uniform internal grid `t_n = t0 + n h`, `h = max_step / substeps`
+//! (`Settings::substeps`: more than one internal step per max_step only where the mass
+//! integration needs it), or a divisor of the first communication step (`first_grid_step`):
 //! - each fractional derivative by convolution quadrature based on BDF-`p`
 //!   (`weights.rs`), `D^a v(t_n) ~ h^{-a} sum_j omega_j v_{n-j}`, applied to
-//!   `v = u - u(t0)` (the history before t0 is constant: Caputo-type memory, model.md), with
-//!   one Lubich starting weight per step that makes it exact for `v = t` (the kink of the
-//!   inputs at t0 would otherwise leave an `O(h^2 t^{-1-a})` error);
-//!   the last `L` weights are exact, the far history is the sum-of-exponentials recursion of
-//!   `soe.rs` (or, in `Memory::Full`, the same weights summed over the whole history);
+//!   `v = u - u(t0)` (the history before t0 is constant: Caputo-type memory), with Lubich
+//!   starting weights exact for `v = t` and `t^2` after the inputs' kink at t0
+//!   (`starting_weights.rs`; level 1, which knows only `v_1`, gets the inputs' curvature as
+//!   a separate term), and the same correction for kinks later in the run (`Kink`);
+//!   the last `RECENT` weights are exact, the far history is the sum-of-exponentials
+//!   recursion of `soe.rs` (or, in `Memory::Full`, the same weights summed over the whole
+//!   history);
 //! - the mass by Numerov's method (4th order; `m (y_n - 2 y_{n-1} + y_{n-2}) =
 //!   -(h^2/12)(f_n + 10 f_{n-1} + f_{n-2})`, `f = F1 + F2`), which keeps the lightly damped
-//!   resonance free of the dispersion that BDF2 puts there (numerics.md);
-//! - each step is linear in `y_n`: one scalar solve, no iteration.
+//!   resonance free of the dispersion BDF2 puts there, with start-up weights for the
+//!   acceleration's `t` and `t^{1-a}` growth after t0 and after kinks;
+//! - each level is affine in its unknown `y_n`: one scalar solve, no iteration
+//!   (`solve_level`).
 //!
-//! Communication points that fall between grid nodes are served by dense output: a
-//! provisional step to the next node (with the input of the current communication interval)
-//! and cubic interpolation; the provisional step is recomputed with the next interval's
-//! input. A communication point on a grid node leaves that node's level pending: it is
-//! committed at the next step with the input value the master gives for that instant
-//! (re-solved if it differs from the value continued along the derivative), so every level
-//! uses the master's own samples and `outputs_with` is the true direct feedthrough. Grid
-//! times are `t0 + n h` from integers, so nothing accumulates.
+//! The master's samples. A communication point on a grid node leaves that node's level
+//! pending: it is committed at the next step with the input value the master gives for that
+//! instant, so every level uses the master's own samples and `outputs_with` is the true
+//! direct feedthrough. When a communication step holds several internal levels, they were
+//! solved with the Taylor polynomial of the sample at its start and move with the master's
+//! value at its end (`interval_response`): sub-stepping loses nothing against one internal
+//! step per point. Points that differ from a grid node by rounding are on it
+//! (`snap_tolerance`); points genuinely between nodes get dense output from a provisional
+//! level n+1. Grid times are `t0 + n h` from integers, so nothing accumulates.
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
@@ -50,10 +58,16 @@ pub fn bdf_order(alpha: f64) -> usize {
         2
     }
 }
-/// Number of exact recent weights `L`.
+/// Number of exact recent weights `L`. The far-history modes start at lag L+1: their
+/// highest rate is `SOE_HIGH_EXPONENT/(L+1)`, so a smaller L needs more modes for the fast
+/// part of the kernel and a larger one a longer dot product; 64 balances the two (64 MACs vs
+/// 70 modes per element at the default horizon) and is a whole number of vector lanes.
 pub const RECENT: usize = 64;
 const _: () = assert!(RECENT.is_multiple_of(LANES));
-/// Number of steps over which the starting correction is applied (it decays like n^{-1-a}).
+/// Number of levels over which the starting-weight and kink corrections of the convolution
+/// quadrature are applied: they decay like `n^{-1-a}` (at n = 1024 to ~1e-3 of the first);
+/// what is dropped there is below the scheme's own error (the accuracy tests, which see
+/// every communication point, show no step at level 1025). Longer costs a table row per level.
 pub const CORRECTION_LEN: usize = 1024;
 
 /// Largest design horizon of the compressed memory [steps of max_step]: the far-history
@@ -70,7 +84,9 @@ pub const STABLE_OMEGA_H: f64 = 1.0;
 /// mode faster than any double-precision time grid can follow).
 pub const MAX_SUBSTEPS: u64 = 1_000_000_000;
 
-/// Number of levels that get the start-up weights of the mass integration.
+/// Number of levels that get the start-up weights of the mass integration (after t0 and after
+/// a kink): Numerov's residual on `t^{b+2}` decays like `n^{b-4}`, below 1e-6 of its first
+/// value by n = 16 for the exponents `b = 1 - a` that occur.
 pub const START_LEN: u64 = 16;
 
 /// How the far history is kept.
@@ -611,6 +627,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     // derived: rebuilt
     st.substeps = s.substeps(&p);
     let hb = s.max_step / st.substeps as f64;
+    // 1e-12: rounding of h = dt / k against max_step / substeps
     if !(st.h.is_finite() && st.h <= hb * (1.0 + 1e-12) && st.h >= 0.5 * hb * (1.0 - 1e-12)) {
         return Err(bad_state("state.h", st.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
     }
@@ -1079,7 +1096,7 @@ impl Isolator {
     ///   starting values),
     /// - `E_i = c_i h^{-a_i} (sum_{j>=1} omega_j v_{level-j} + S_{level,1} v_1 + S_{level,2} v_2)`
     ///   the known part: history and the starting correction, which decays like
-    ///   `level^{-1-a}` and is dropped after CORRECTION_LEN levels (below 1e-12 there).
+    ///   `level^{-1-a}` and is dropped after CORRECTION_LEN levels.
     ///
     /// So `F_i = (k_i + W_i) y + B_i` and the total `f = F1 + F2 = A y + B` is affine in the
     /// unknown `y`. Numerov's step for `m y'' = -f`,
@@ -1469,6 +1486,8 @@ impl Isolator {
             terms[i + 1][1] += dx[i] * c * h.powf(1.0 - a) / gamma(2.0 - a);
         }
         let den: f64 = terms.iter().map(|t| t[1]).sum();
+        // the shape needs coefficients of one sign (slopes of opposite sign on the two inputs
+        // can cancel); -1e-12 lets rounding of a zero coefficient through
         let ok = den.is_finite() && den != 0.0 && terms.iter().all(|t| (t[1] / den).is_finite() && t[1] / den >= -1e-12);
         if ok {
             for t in terms.iter_mut() {
