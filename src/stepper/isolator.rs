@@ -487,6 +487,8 @@ pub struct IsolatorState {
     kinks: [Kink; MAX_KINKS],
     /// the slope jumps the input model had at the last node (kink or not)
     prev_jump: Option<[f64; 2]>,
+    /// the last level any kink correction reaches (0: no kink active)
+    kinks_until: u64,
     mem: [ElementMemory; 2],
 }
 
@@ -691,6 +693,10 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
             return Err(bad_state("state.last_input", *t, "finite values"));
         }
     }
+    let until = st.kinks.iter().filter(|k| k.level > 0).map(|k| k.level + CORRECTION_LEN as u64).max().unwrap_or(0);
+    if st.kinks_until != until {
+        return Err(bad_state("state.kinks_until", st.kinks_until as f64, "the last level the kinks reach"));
+    }
     for k in &st.kinks {
         if !(k.level <= st.n && finite(&k.slope)) {
             return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
@@ -806,6 +812,7 @@ impl Isolator {
             last_input: None,
             kinks: [Kink::default(); MAX_KINKS],
             prev_jump: None,
+            kinks_until: 0,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         Ok(Isolator { st, kernel, resp: None, steady: None })
@@ -994,7 +1001,7 @@ impl Isolator {
             kink_mass: 0.0,
             start_line: st.start_line,
         };
-        if st.kinks.iter().any(|k| k.level > 0) {
+        if st.n < st.kinks_until {
             let ctx = self.with_kinks(st.n + 1, ctx);
             return self.solve_level(st.n + 1, x, &ctx);
         }
@@ -1018,6 +1025,7 @@ impl Isolator {
             return;
         }
         let hc = t_b - t_a;
+        let inv_hc = 1.0 / hc;
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
         let mut slope = [0.0; 2];
         let mut any = false;
@@ -1026,7 +1034,7 @@ impl Isolator {
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
             let e = sample.x[i] - taylor;
-            let left = prev.dx[i] + hc * prev.ddx[i] + q * e / hc;
+            let left = prev.dx[i] + hc * prev.ddx[i] + q * e * inv_hc;
             let jump = sample.dx[i] - left;
             let change = (sample.dx[i] - prev.dx[i]).abs();
             jumps[i] = jump;
@@ -1050,15 +1058,18 @@ impl Isolator {
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
-            // a free or the oldest slot
+            // slots whose corrections have decayed are free; else the oldest is replaced
+            for k in self.st.kinks.iter_mut() {
+                if k.level > 0 && level - k.level > CORRECTION_LEN as u64 {
+                    *k = Kink::default();
+                }
+            }
             let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
             self.st.kinks[slot] = Kink { level, slope };
-        }
-        // slots whose corrections have decayed are free
-        for k in self.st.kinks.iter_mut() {
-            if k.level > 0 && self.st.n - k.level > CORRECTION_LEN as u64 {
-                *k = Kink::default();
-            }
+            self.st.kinks_until = level + CORRECTION_LEN as u64;
+        } else if self.st.kinks_until != 0 && self.st.n > self.st.kinks_until {
+            self.st.kinks = [Kink::default(); MAX_KINKS];
+            self.st.kinks_until = 0;
         }
     }
 
@@ -1609,7 +1620,8 @@ impl Isolator {
         let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
         let h = if first { self.first_grid_step(dt) } else { self.st.h };
         let tol = snap_tolerance(h, t_end);
-        let n_end = ((t_end - self.st.t0 + tol) / h).floor();
+        // t_end > t0 here, so truncation is the floor (and avoids a libm call per step)
+        let n_end = (((t_end - self.st.t0 + tol) / h) as u64) as f64;
         let q = self.st.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(Error::Step {
