@@ -18,9 +18,11 @@ pub const SOE_HIGH_EXPONENT: f64 = 34.0;
 /// Grid snapping: a communication point closer than this fraction of the internal step to a
 /// grid node is taken to be on it (masters' times carry float jitter).
 pub const GRID_SNAP: f64 = 1e-6;
-/// Grid snapping, part relative to the time itself: `t += H` accumulated over 1e6 steps or
-/// `t0 + n H` at a start time of 1e3 s are off by ~1e-13 |t|; 4e-12 leaves a margin.
-pub const GRID_SNAP_TIME_REL: f64 = 4e-12;
+/// Grid snapping, part relative to the time itself: `t0 + n H` at a start time of 1e3 s is
+/// off by ~1e-13 |t|, but `t += H` accumulated by a master drifts by up to ~N ulp(t) after N
+/// steps (measured: 2.1e-11 |t| after 1e6 steps of 1e-5 s); 1e-10 covers 1e7 steps. A point
+/// snapped this way is where the master's own rounding put the node.
+pub const GRID_SNAP_TIME_REL: f64 = 1e-10;
 /// Grid snapping: the tolerance never exceeds this fraction of the internal step.
 pub const GRID_SNAP_MAX: f64 = 1e-2;
 

@@ -163,3 +163,20 @@ fn long_intervals_compressed_equals_full_memory() {
     println!("communication step 1e-3 s, compressed vs full memory: {d:.2e}");
     assert!(d <= 1e-9, "{d:e}");
 }
+
+/// A master that accumulates `t += h` for 1e6 steps (10 s) drifts by ~2e-11 |t| from the
+/// grid: its points stay on the grid (one internal step per point, never dense output).
+#[test]
+fn accumulated_time_stays_on_the_grid_for_1e6_steps() {
+    let s = Settings::default();
+    let mut iso = Isolator::new(&fractional_isolator::params::Params::default(), &s, 0.0, 0.0, 0.0).unwrap();
+    let mut t = 0.0;
+    let mut worst: f64 = 0.0;
+    for n in 1..=1_000_000u64 {
+        t += s.max_step;
+        worst = worst.max((t - n as f64 * s.max_step).abs());
+        iso.step_to(t, &Input { x: [1e-4 * (n as f64 * 1e-3).sin(), 0.0], ..Input::default() }).unwrap();
+        assert_eq!(iso.internal_steps(), n, "point {n} (t = {t}) left the grid");
+    }
+    println!("t += h over 1e6 steps: drift {:.2e} s = {:.2e} h", worst, worst / s.max_step);
+}

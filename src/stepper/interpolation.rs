@@ -11,15 +11,23 @@ pub fn lagrange(v: &[f64], u: f64) -> f64 {
         .sum()
 }
 
-/// First and second derivatives at u of the Lagrange polynomial through `(j, v[j])`.
+/// First and second derivatives at u of the Lagrange polynomial through `(j, v[j])`
+/// (at most 8 points; no allocation).
 pub fn lagrange_derivatives(v: &[f64], u: f64) -> (f64, f64) {
     let m = v.len();
+    assert!(m <= 8, "lagrange_derivatives: at most 8 points");
     let mut d1 = 0.0;
     let mut d2 = 0.0;
     for j in 0..m {
         let den: f64 = (0..m).filter(|&k| k != j).map(|k| j as f64 - k as f64).product();
         // l_j(u) = prod_{k != j} (u - k) / den: its derivatives by the product rule
-        let others: Vec<usize> = (0..m).filter(|&k| k != j).collect();
+        let mut others = [0usize; 8];
+        let mut no = 0;
+        for k in (0..m).filter(|&k| k != j) {
+            others[no] = k;
+            no += 1;
+        }
+        let others = &others[..no];
         let mut s1 = 0.0;
         let mut s2 = 0.0;
         for (a, &ka) in others.iter().enumerate() {

@@ -960,8 +960,11 @@ impl Isolator {
         let u = if next.is_some() { (m - 2) as f64 + u_rel } else { (m - 1) as f64 };
         let h = st.h;
         let d = |g: fn(&Outputs) -> f64| {
-            let v: Vec<f64> = pts[..m].iter().map(g).collect();
-            let (d1, d2) = lagrange_derivatives(&v, u);
+            let mut v = [0.0; 4];
+            for (vi, q) in v.iter_mut().zip(&pts[..m]) {
+                *vi = g(q);
+            }
+            let (d1, d2) = lagrange_derivatives(&v[..m], u);
             (d1 / h, d2 / (h * h))
         };
         let (f1, f2, y) = (d(|q| q.f1), d(|q| q.f2), d(|q| q.y));
@@ -1452,7 +1455,17 @@ impl Isolator {
                 let n = self.st.n as usize;
                 let p = &self.st.params;
                 let u = n as f64 + s;
-                let pts: Vec<Outputs> = if n == 1 { vec![o[1], o[2], next] } else { vec![o[0], o[1], o[2], next] };
+                // levels 0..=n+1 (fixed-size: no allocation in the stepping loop)
+                let all = [o[0], o[1], o[2], next];
+                let pts: &[Outputs] = if n == 1 { &all[1..] } else { &all[..] };
+                let values = |g: fn(&Outputs) -> f64| {
+                    let mut v = [0.0; 4];
+                    for (vi, q) in v.iter_mut().zip(pts) {
+                        *vi = g(q);
+                    }
+                    v
+                };
+                let k = pts.len();
                 let base = pts[0];
                 let fit = |g: fn(&Outputs) -> f64, a: f64| {
                     let basis = |t: f64| [t, t.powf(1.0 - a), t * t];
@@ -1465,13 +1478,13 @@ impl Isolator {
                     }
                     match solve_small(&mut mat, m) {
                         Some(c) => g(&base) + (0..m).map(|j| c[j] * basis(u)[j]).sum::<f64>(),
-                        None => lagrange(&pts.iter().map(g).collect::<Vec<_>>(), u),
+                        None => lagrange(&values(g)[..k], u),
                     }
                 };
                 Outputs {
                     f1: fit(|q| q.f1, p.alpha1),
                     f2: fit(|q| q.f2, p.alpha2),
-                    y: lagrange(&pts.iter().map(|q| q.y).collect::<Vec<_>>(), u),
+                    y: lagrange(&values(|q| q.y)[..k], u),
                 }
             }
             _ => {
