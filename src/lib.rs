@@ -3,6 +3,11 @@
 //!
 //! Layers: physics and numerics (pure Rust, no FFI types) in the modules below; the FMI 2.0
 //! co-simulation glue lives apart in [`fmi`].
+//!
+//! Every `unsafe` operation, also inside an `unsafe fn`, sits in its own `unsafe` block with a
+//! `// SAFETY:` comment that says why it holds.
+
+#![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod analysis;
 pub mod error;

@@ -1,13 +1,16 @@
-//! The 34 FMI 2.0 co-simulation functions, each a few lines over [`call`] (the boundary
-//! helper) and the safe [`Model`](super::model::Model).
+//! The 34 FMI 2.0 co-simulation functions, each a few lines of safe Rust inside
+//! [`ffi_fn!`](super::instance) (catch_unwind, and for functions on a component the state
+//! table and error logging of [`call`](super::instance::call)) over the safe
+//! [`Model`](super::model::Model). Raw pointer arguments are reached only through the
+//! `arg_*!` macros of [`instance`](super::instance).
 //!
 //! # Safety
 //! Every function follows FMI 2.0: pointer arguments are NULL (rejected where the standard
-//! requires a value) or valid for the sizes given.
+//! requires a value) or valid for the sizes given; a component is used by one thread at a time.
 
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use super::instance::{self, call, free_snapshot, guard, new_snapshot, slice, slice_mut, snapshot, text};
+use super::instance::{self, free_snapshot, new_snapshot};
 use super::model::FmiError;
 use super::snapshot;
 use super::state::{Func, State};
@@ -15,343 +18,303 @@ use super::types::*;
 use fmi2Status::*;
 use libc::size_t;
 
-#[no_mangle]
-pub extern "C" fn fmi2GetTypesPlatform() -> *const fmi2Char {
-    b"default\0".as_ptr() as *const fmi2Char
+ffi_fn! {
+    fn fmi2GetTypesPlatform() -> *const fmi2Char, panic => std::ptr::null(); {
+        c"default".as_ptr()
+    }
 }
 
-#[no_mangle]
-pub extern "C" fn fmi2GetVersion() -> *const fmi2Char {
-    b"2.0\0".as_ptr() as *const fmi2Char
+ffi_fn! {
+    fn fmi2GetVersion() -> *const fmi2Char, panic => std::ptr::null(); {
+        c"2.0".as_ptr()
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: size_t, cats: *const fmi2String) -> fmi2Status {
-    call(c, Func::SetDebugLogging, |i| {
+ffi_fn! {
+    fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: size_t, cats: *const fmi2String) -> fmi2Status in SetDebugLogging |i| {
         let list = if n == 0 {
             None
         } else {
-            let ptrs = slice(cats, n, "categories")?;
+            let ptrs = arg_slice!(cats, n, "categories")?;
             let mut v = Vec::with_capacity(n);
             for (k, &p) in ptrs.iter().enumerate() {
-                v.push(text(p).ok_or_else(|| FmiError::arg(format!("categories[{k}] is NULL")))?);
+                v.push(arg_text!(p).ok_or_else(|| FmiError::arg(format!("categories[{k}] is NULL")))?);
             }
             Some(v)
         };
-        i.logger.set(on != fmi2False, list.as_deref()).map_err(FmiError::arg)?;
+        i.logger.set(on != fmi2False, list.as_ref().map(|v| v.iter().map(|s| s.as_ref()))).map_err(FmiError::arg)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2Instantiate(
-    name: fmi2String,
-    fmu_type: fmi2Type,
-    guid: fmi2String,
-    resource_location: fmi2String,
-    functions: *const fmi2CallbackFunctions,
-    _visible: fmi2Boolean,
-    logging_on: fmi2Boolean,
-) -> fmi2Component {
-    guard(std::ptr::null_mut(), || instance::instantiate(name, fmu_type, guid, resource_location, functions, logging_on))
+ffi_fn! {
+    fn fmi2Instantiate(
+        name: fmi2String,
+        fmu_type: fmi2Type,
+        guid: fmi2String,
+        _resource_location: fmi2String,
+        functions: *const fmi2CallbackFunctions,
+        _visible: fmi2Boolean,
+        logging_on: fmi2Boolean,
+    ) -> fmi2Component, panic => std::ptr::null_mut(); {
+        // SAFETY: FMI 2.0's contract on fmi2Instantiate's arguments is `instantiate`'s.
+        unsafe { instance::instantiate(name, fmu_type, guid, functions, logging_on) }
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    instance::free_instance(c)
+ffi_fn! {
+    fn fmi2FreeInstance(c: fmi2Component) -> (), panic => (); {
+        // SAFETY: FMI 2.0: `c` is NULL or a live component, not used after this call.
+        unsafe { instance::free_instance(c) }
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetupExperiment(
-    c: fmi2Component,
-    tol_defined: fmi2Boolean,
-    tol: fmi2Real,
-    start: fmi2Real,
-    stop_defined: fmi2Boolean,
-    stop: fmi2Real,
-) -> fmi2Status {
-    call(c, Func::SetupExperiment, |i| {
+ffi_fn! {
+    fn fmi2SetupExperiment(c: fmi2Component, tol_defined: fmi2Boolean, tol: fmi2Real, start: fmi2Real, stop_defined: fmi2Boolean, stop: fmi2Real) -> fmi2Status in SetupExperiment |i| {
         let tol = (tol_defined != fmi2False).then_some(tol);
         let stop = (stop_defined != fmi2False).then_some(stop);
         i.model.setup_experiment(tol, start, stop)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    call(c, Func::EnterInitializationMode, |i| {
+ffi_fn! {
+    fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status in EnterInitializationMode |i| {
         i.model.state = State::InitializationMode;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    call(c, Func::ExitInitializationMode, |i| {
+ffi_fn! {
+    fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status in ExitInitializationMode |i| {
         i.model.exit_initialization()?;
         i.model.state = State::StepComplete;
         i.logger.event(&format!("fmi2ExitInitializationMode: at rest in static equilibrium at t = {:e}", i.model.time));
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    call(c, Func::Terminate, |i| {
+ffi_fn! {
+    fn fmi2Terminate(c: fmi2Component) -> fmi2Status in Terminate |i| {
         i.model.state = State::Terminated;
         i.logger.event("fmi2Terminate");
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    call(c, Func::Reset, |i| {
+ffi_fn! {
+    fn fmi2Reset(c: fmi2Component) -> fmi2Status in Reset |i| {
         i.reset();
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Real) -> fmi2Status {
-    call(c, Func::GetReal, |i| {
-        i.model.get_reals(slice(vr, n, "vr")?, slice_mut(v, n, "value")?)?;
+ffi_fn! {
+    fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Real) -> fmi2Status in GetReal |i| {
+        i.model.get_reals(arg_slice!(vr, n, "vr")?, arg_slice_mut!(v, n, "value")?)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Integer) -> fmi2Status {
-    call(c, Func::GetInteger, |i| {
-        i.model.get_integers(slice(vr, n, "vr")?, slice_mut(v, n, "value")?)?;
+ffi_fn! {
+    fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Integer) -> fmi2Status in GetInteger |i| {
+        i.model.get_integers(arg_slice!(vr, n, "vr")?, arg_slice_mut!(v, n, "value")?)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-/// No Boolean variables: any value reference is unknown.
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Boolean) -> fmi2Status {
-    call(c, Func::GetBoolean, |_| no_variables("Boolean", slice(vr, n, "vr")?, slice_mut(v, n, "value")?.len()))
+ffi_fn! {
+    /// No Boolean variables: any value reference is unknown.
+    fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2Boolean) -> fmi2Status in GetBoolean |_| {
+        let vrs = arg_slice!(vr, n, "vr")?;
+        arg_slice_mut!(v, n, "value")?;
+        no_variables("Boolean", vrs)
+    }
 }
 
-/// No String variables: any value reference is unknown.
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2String) -> fmi2Status {
-    call(c, Func::GetString, |_| no_variables("String", slice(vr, n, "vr")?, slice_mut(v, n, "value")?.len()))
+ffi_fn! {
+    /// No String variables: any value reference is unknown.
+    fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *mut fmi2String) -> fmi2Status in GetString |_| {
+        let vrs = arg_slice!(vr, n, "vr")?;
+        arg_slice_mut!(v, n, "value")?;
+        no_variables("String", vrs)
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Real) -> fmi2Status {
-    call(c, Func::SetReal, |i| {
-        i.model.set_reals(slice(vr, n, "vr")?, slice(v, n, "value")?)?;
+ffi_fn! {
+    fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Real) -> fmi2Status in SetReal |i| {
+        i.model.set_reals(arg_slice!(vr, n, "vr")?, arg_slice!(v, n, "value")?)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Integer) -> fmi2Status {
-    call(c, Func::SetInteger, |i| {
-        i.model.set_integers(slice(vr, n, "vr")?, slice(v, n, "value")?)?;
+ffi_fn! {
+    fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Integer) -> fmi2Status in SetInteger |i| {
+        i.model.set_integers(arg_slice!(vr, n, "vr")?, arg_slice!(v, n, "value")?)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Boolean) -> fmi2Status {
-    call(c, Func::SetBoolean, |_| no_variables("Boolean", slice(vr, n, "vr")?, slice(v, n, "value")?.len()))
+ffi_fn! {
+    fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2Boolean) -> fmi2Status in SetBoolean |_| {
+        let vrs = arg_slice!(vr, n, "vr")?;
+        arg_slice!(v, n, "value")?;
+        no_variables("Boolean", vrs)
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2String) -> fmi2Status {
-    call(c, Func::SetString, |_| no_variables("String", slice(vr, n, "vr")?, slice(v, n, "value")?.len()))
+ffi_fn! {
+    fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, v: *const fmi2String) -> fmi2Status in SetString |_| {
+        let vrs = arg_slice!(vr, n, "vr")?;
+        arg_slice!(v, n, "value")?;
+        no_variables("String", vrs)
+    }
 }
 
-fn no_variables(ty: &str, vrs: &[u32], _n: usize) -> Result<fmi2Status, FmiError> {
+/// Boolean and String access: the FMU has no such variables, so any value reference is unknown.
+fn no_variables(ty: &str, vrs: &[u32]) -> Result<fmi2Status, FmiError> {
     match vrs.first() {
         None => Ok(fmi2OK),
         Some(vr) => Err(FmiError::arg(format!("unknown value reference {vr} for type {ty}: the FMU has no {ty} variables"))),
     }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
-    call(c, Func::GetFMUstate, |i| {
-        let s = s.as_mut().ok_or_else(|| FmiError::arg("FMUstate pointer is NULL"))?;
+ffi_fn! {
+    fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in GetFMUstate |i| {
+        let s = arg_mut!(s, "FMUstate pointer")?;
         if s.is_null() {
             *s = new_snapshot(i.model.clone());
         } else {
-            snapshot(*s)?.model = i.model.clone(); // reuse, as FMI 2.0 allows
+            arg_state!(*s)?.model = i.model.clone(); // reuse, as FMI 2.0 allows
         }
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
-    call(c, Func::SetFMUstate, |i| {
-        let m = snapshot(s)?.model.clone();
+ffi_fn! {
+    fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status in SetFMUstate |i| {
+        let m = arg_state!(s)?.model.clone();
         i.restore(&m);
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
-    call(c, Func::FreeFMUstate, |_| {
-        let s = s.as_mut().ok_or_else(|| FmiError::arg("FMUstate pointer is NULL"))?;
+ffi_fn! {
+    fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in FreeFMUstate |_| {
+        let s = arg_mut!(s, "FMUstate pointer")?;
         if !s.is_null() {
-            snapshot(*s)?;
-            free_snapshot(*s);
+            arg_state!(*s)?;
+            // SAFETY: checked by arg_state! just above; the importer's pointer is cleared.
+            unsafe { free_snapshot(*s) };
             *s = std::ptr::null_mut();
         }
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut size_t) -> fmi2Status {
-    call(c, Func::SerializedFMUstateSize, |_| {
-        let size = size.as_mut().ok_or_else(|| FmiError::arg("size is NULL"))?;
-        *size = snapshot::serialized_size(&snapshot(s)?.model).map_err(FmiError::arg)?;
+ffi_fn! {
+    fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut size_t) -> fmi2Status in SerializedFMUstateSize |_| {
+        let size = arg_mut!(size, "size")?;
+        *size = snapshot::serialized_size(&arg_state!(s)?.model).map_err(FmiError::arg)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: size_t) -> fmi2Status {
-    call(c, Func::SerializeFMUstate, |_| {
-        let b = instance::Instance::bytes_of(&snapshot(s)?.model)?;
+ffi_fn! {
+    fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: size_t) -> fmi2Status in SerializeFMUstate |_| {
+        let b = instance::Instance::bytes_of(&arg_state!(s)?.model)?;
         if size < b.len() {
             return Err(FmiError::arg(format!("buffer of {size} bytes is too small: the state needs {}", b.len())));
         }
-        slice_mut(bytes as *mut u8, b.len(), "serializedState")?.copy_from_slice(&b);
+        arg_slice_mut!(bytes as *mut u8, b.len(), "serializedState")?.copy_from_slice(&b);
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: size_t, s: *mut fmi2FMUstate) -> fmi2Status {
-    call(c, Func::DeSerializeFMUstate, |_| {
-        let s = s.as_mut().ok_or_else(|| FmiError::arg("FMUstate pointer is NULL"))?;
-        let m = snapshot::from_bytes(slice(bytes as *const u8, size, "serializedState")?).map_err(FmiError::arg)?;
+ffi_fn! {
+    fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: size_t, s: *mut fmi2FMUstate) -> fmi2Status in DeSerializeFMUstate |_| {
+        let s = arg_mut!(s, "FMUstate pointer")?;
+        let m = snapshot::from_bytes(arg_slice!(bytes as *const u8, size, "serializedState")?).map_err(FmiError::arg)?;
         if s.is_null() {
             *s = new_snapshot(m);
         } else {
-            snapshot(*s)?.model = m; // reuse a state of this FMU, like fmi2GetFMUstate
+            arg_state!(*s)?.model = m; // reuse a state of this FMU, like fmi2GetFMUstate
         }
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-    c: fmi2Component,
-    _unknown: *const fmi2ValueReference,
-    _nu: size_t,
-    _known: *const fmi2ValueReference,
-    _nk: size_t,
-    _dv_known: *const fmi2Real,
-    _dv_unknown: *mut fmi2Real,
-) -> fmi2Status {
-    call(c, Func::GetDirectionalDerivative, |_| {
+ffi_fn! {
+    fn fmi2GetDirectionalDerivative(
+        c: fmi2Component,
+        _unknown: *const fmi2ValueReference,
+        _nu: size_t,
+        _known: *const fmi2ValueReference,
+        _nk: size_t,
+        _dv_known: *const fmi2Real,
+        _dv_unknown: *mut fmi2Real,
+    ) -> fmi2Status in GetDirectionalDerivative |_| {
         Err(FmiError::arg("directional derivatives are not provided (providesDirectionalDerivative = false)"))
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: size_t,
-    order: *const fmi2Integer,
-    v: *const fmi2Real,
-) -> fmi2Status {
-    call(c, Func::SetRealInputDerivatives, |i| {
-        i.model.set_input_derivatives(slice(vr, n, "vr")?, slice(order, n, "order")?, slice(v, n, "value")?)?;
+ffi_fn! {
+    fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, order: *const fmi2Integer, v: *const fmi2Real) -> fmi2Status in SetRealInputDerivatives |i| {
+        i.model.set_input_derivatives(arg_slice!(vr, n, "vr")?, arg_slice!(order, n, "order")?, arg_slice!(v, n, "value")?)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _n: size_t,
-    _order: *const fmi2Integer,
-    _v: *mut fmi2Real,
-) -> fmi2Status {
-    call(c, Func::GetRealOutputDerivatives, |_| {
+ffi_fn! {
+    fn fmi2GetRealOutputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: size_t, _order: *const fmi2Integer, _v: *mut fmi2Real) -> fmi2Status in GetRealOutputDerivatives |_| {
         Err(FmiError::arg("output derivatives are not provided (maxOutputDerivativeOrder = 0)"))
-    })
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(c: fmi2Component, t: fmi2Real, h: fmi2Real, _no_set_prior: fmi2Boolean) -> fmi2Status {
-    call(c, Func::DoStep, |i| {
+ffi_fn! {
+    fn fmi2DoStep(c: fmi2Component, t: fmi2Real, h: fmi2Real, _no_set_prior: fmi2Boolean) -> fmi2Status in DoStep |i| {
         i.model.do_step(t, h)?;
         Ok(fmi2OK)
-    })
+    }
 }
 
-/// Steps are synchronous (canRunAsynchronuously = false): an instance is never in
-/// StepInProgress, so the table rejects every call as an illegal call sequence.
-#[no_mangle]
-pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    call(c, Func::CancelStep, |_| Err(FmiError::arg("no asynchronous step to cancel")))
+ffi_fn! {
+    /// Steps are synchronous (canRunAsynchronuously = false): an instance is never in
+    /// StepInProgress, so the table rejects every call as an illegal call sequence.
+    fn fmi2CancelStep(c: fmi2Component) -> fmi2Status in CancelStep |_| {
+        Err(FmiError::arg("no asynchronous step to cancel"))
+    }
 }
 
-fn discard(i: &instance::Instance, what: &str) -> Result<fmi2Status, FmiError> {
-    i.logger.log(fmi2Discard, "logStatusDiscard", &format!("{what}: status not available (steps are synchronous and never pending)"));
-    Ok(fmi2Discard)
+// The five status queries: one implementation, Instance::status.
+
+ffi_fn! {
+    fn fmi2GetStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2Status) -> fmi2Status in GetStatus |i| {
+        i.status(Func::GetStatus, arg_mut!(v, "value")?, None)
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2Status) -> fmi2Status {
-    call(c, Func::GetStatus, |i| {
-        v.as_mut().ok_or_else(|| FmiError::arg("value is NULL"))?;
-        discard(i, "fmi2GetStatus")
-    })
+ffi_fn! {
+    fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status in GetRealStatus |i| {
+        i.status(Func::GetRealStatus, arg_mut!(v, "value")?, (kind == fmi2LastSuccessfulTime).then_some(i.model.time))
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status {
-    call(c, Func::GetRealStatus, |i| {
-        let v = v.as_mut().ok_or_else(|| FmiError::arg("value is NULL"))?;
-        if kind == fmi2LastSuccessfulTime {
-            *v = i.model.time;
-            Ok(fmi2OK)
-        } else {
-            discard(i, "fmi2GetRealStatus")
-        }
-    })
+ffi_fn! {
+    fn fmi2GetIntegerStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2Integer) -> fmi2Status in GetIntegerStatus |i| {
+        i.status(Func::GetIntegerStatus, arg_mut!(v, "value")?, None)
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2Integer) -> fmi2Status {
-    call(c, Func::GetIntegerStatus, |i| {
-        v.as_mut().ok_or_else(|| FmiError::arg("value is NULL"))?;
-        discard(i, "fmi2GetIntegerStatus")
-    })
+ffi_fn! {
+    fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status in GetBooleanStatus |i| {
+        // the slave never asks to terminate
+        i.status(Func::GetBooleanStatus, arg_mut!(v, "value")?, (kind == fmi2Terminated).then_some(fmi2False))
+    }
 }
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status {
-    call(c, Func::GetBooleanStatus, |i| {
-        let v = v.as_mut().ok_or_else(|| FmiError::arg("value is NULL"))?;
-        if kind == fmi2Terminated {
-            *v = fmi2False; // the slave never asks to terminate
-            Ok(fmi2OK)
-        } else {
-            discard(i, "fmi2GetBooleanStatus")
-        }
-    })
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status {
-    call(c, Func::GetStringStatus, |i| {
-        v.as_mut().ok_or_else(|| FmiError::arg("value is NULL"))?;
-        discard(i, "fmi2GetStringStatus")
-    })
+ffi_fn! {
+    fn fmi2GetStringStatus(c: fmi2Component, _kind: fmi2StatusKind, v: *mut fmi2String) -> fmi2Status in GetStringStatus |i| {
+        i.status(Func::GetStringStatus, arg_mut!(v, "value")?, None)
+    }
 }

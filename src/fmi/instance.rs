@@ -1,6 +1,16 @@
-//! The instance behind an `fmi2Component` and the ONE boundary helper every export goes
-//! through: null and liveness check of the component, the state-machine table, catch_unwind,
-//! `Result<fmi2Status, FmiError>` -> `fmi2Status`, logging of every error.
+//! The instance behind an `fmi2Component` and the boundary every export goes through.
+//!
+//! - [`ffi_fn!`] wraps each `extern "C"` function: the whole body runs inside
+//!   `catch_unwind`, with the value returned on a panic written next to the signature (as
+//!   hyper's `ffi_fn!` / rustls-ffi's `ffi_panic_boundary!`), so no export can forget the guard;
+//!   functions on a component also go through [`call`]: NULL and liveness check, the
+//!   state-machine table, `Result<fmi2Status, FmiError>` -> `fmi2Status`, logging of every error.
+//! - [`arg_slice!`], [`arg_slice_mut!`], [`arg_mut!`], [`arg_text!`], [`arg_state!`] turn the
+//!   raw pointer arguments of an export into references or an [`FmiError`] naming the
+//!   argument; the one `unsafe` block of each carries the argument (FMI 2.0's contract on the
+//!   pointers an importer passes), so the bodies of the exports are safe Rust.
+//! - Everything here that dereferences a raw pointer or calls a C callback is an `unsafe fn`
+//!   with its contract under `# Safety`, and crate-private.
 //!
 //! No global mutable state: everything an instance needs lives in its [`Instance`].
 
@@ -11,19 +21,94 @@ use super::state::{Func, State};
 use super::types::*;
 use super::vars::{GUID, MODEL_IDENTIFIER};
 use std::any::Any;
+use std::borrow::Cow;
 use std::ffi::CStr;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// Marks a live instance (cleared when it is freed).
+/// Marks a live instance (cleared with a volatile write when it is freed).
 pub const INSTANCE_MAGIC: u64 = 0x4652_4953_4f49_4e53;
 
 /// One FMU instance.
 pub struct Instance {
     magic: u64,
-    pub name: String,
+    /// the importer's logger, with the instance name
     pub logger: Logger,
-    pub resource_location: Option<String>,
     pub model: Model,
+}
+
+/// Defines an exported FMI function whose whole body runs inside [`guard`].
+///
+/// Two forms:
+/// - `fn name(c: fmi2Component, args..) -> fmi2Status in Func |i| body`: goes through [`call`]
+///   (component check, state table for `Func`, errors logged); `body` gets `&mut Instance`
+///   and returns `FmiResult<fmi2Status>`;
+/// - `fn name(args..) -> T, panic => default; body`: any other function; `default` is returned
+///   if the body panics.
+///
+/// The body is a closure outside any `unsafe` block: raw pointers are reached only through
+/// the `arg_*!` macros.
+macro_rules! ffi_fn {
+    ($(#[$doc:meta])* fn $name:ident($c:ident: fmi2Component $(, $arg:ident: $ty:ty)* $(,)?) -> fmi2Status in $func:ident |$i:tt| $body:block) => {
+        $(#[$doc])*
+        #[no_mangle]
+        pub unsafe extern "C" fn $name($c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
+            let body = |$i: &mut $crate::fmi::instance::Instance| -> $crate::fmi::model::FmiResult<fmi2Status> { $body };
+            // SAFETY: FMI 2.0's contract for every function on a component: `c` is NULL or a
+            // live component of this FMU returned by fmi2Instantiate, used by one thread at a time.
+            unsafe { $crate::fmi::instance::call($c, $crate::fmi::state::Func::$func, body) }
+        }
+    };
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty, panic => $default:expr; $body:block) => {
+        $(#[$doc])*
+        #[no_mangle]
+        pub unsafe extern "C" fn $name($($arg: $ty),*) -> $ret {
+            $crate::fmi::instance::guard($default, || $body)
+        }
+    };
+}
+
+/// `p[0..n]` of an array argument of an export as a slice, or an error naming it.
+macro_rules! arg_slice {
+    ($p:expr, $n:expr, $what:expr) => {
+        // SAFETY: FMI 2.0: an array argument is NULL (rejected unless n = 0) or points to
+        // `n` valid elements for the duration of the call.
+        unsafe { $crate::fmi::instance::slice($p, $n, $what) }
+    };
+}
+
+/// Mutable counterpart of [`arg_slice!`] (output arrays).
+macro_rules! arg_slice_mut {
+    ($p:expr, $n:expr, $what:expr) => {
+        // SAFETY: FMI 2.0: an output array is NULL (rejected unless n = 0) or points to `n`
+        // valid, writable elements not aliased by other arguments, for the duration of the call.
+        unsafe { $crate::fmi::instance::slice_mut($p, $n, $what) }
+    };
+}
+
+/// A single output argument (`T*`) of an export as `&mut T`, or an error naming it.
+macro_rules! arg_mut {
+    ($p:expr, $what:expr) => {
+        // SAFETY: FMI 2.0: an output argument is NULL (rejected here) or points to a valid,
+        // writable value for the duration of the call.
+        unsafe { $p.as_mut() }.ok_or_else(|| $crate::fmi::model::FmiError::arg(concat!($what, " is NULL")))
+    };
+}
+
+/// A C string argument of an export as text (`None` for NULL).
+macro_rules! arg_text {
+    ($s:expr) => {
+        // SAFETY: FMI 2.0: a string argument is NULL or NUL-terminated and valid for the call.
+        unsafe { $crate::fmi::instance::text($s) }
+    };
+}
+
+/// An `fmi2FMUstate` argument as the snapshot it points to, or an error.
+macro_rules! arg_state {
+    ($s:expr) => {
+        // SAFETY: FMI 2.0: an FMU state passed to an FMU is NULL or one it returned and has
+        // not freed; `snapshot` rejects NULL and checks the liveness marker.
+        unsafe { $crate::fmi::instance::snapshot($s) }
+    };
 }
 
 fn panic_text(p: &(dyn Any + Send)) -> String {
@@ -41,14 +126,19 @@ pub fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
 }
 
-/// The boundary helper of every function that takes an `fmi2Component`.
-pub fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
+/// The boundary of every function that takes an `fmi2Component`: NULL and liveness check,
+/// the state table, the body under catch_unwind, errors logged and mapped to fmi2Error.
+///
+/// # Safety
+/// `c` is NULL or a pointer returned by [`instantiate`] and not yet freed, and no other
+/// reference to that instance is alive during the call (FMI 2.0: one thread at a time).
+pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
     guard(fmi2Status::fmi2Error, || {
         if c.is_null() {
             return fmi2Status::fmi2Error;
         }
-        // SAFETY: a non-NULL component must be a pointer returned by fmi2Instantiate and not
-        // yet freed (FMI 2.0); the magic number catches most violations of that.
+        // SAFETY: the caller's contract: a non-NULL `c` is a live instance, not aliased; the
+        // magic number below catches most violations of that (a freed or foreign pointer).
         let inst = unsafe { &mut *(c as *mut Instance) };
         if inst.magic != INSTANCE_MAGIC {
             return fmi2Status::fmi2Error;
@@ -64,7 +154,7 @@ pub fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiRe
         let r = &mut *inst;
         match catch_unwind(AssertUnwindSafe(move || body(r))) {
             Ok(Ok(s)) => {
-                if s == fmi2Status::fmi2OK && inst.logger.is_enabled("logAll") {
+                if s == fmi2Status::fmi2OK && inst.logger.log_all() {
                     inst.logger.log(s, "logAll", &format!("{}: ok (state {}, t = {:e})", f.name(), inst.model.state, inst.model.time));
                 }
                 s
@@ -86,47 +176,57 @@ pub fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiRe
     })
 }
 
+fn check_len<T>(n: usize) -> FmiResult<()> {
+    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        Err(FmiError::arg(format!("nvr = {n} is too large")))
+    } else {
+        Ok(())
+    }
+}
+
 /// `p[0..n]` as a slice; NULL with n > 0 is an error naming the argument.
 ///
 /// # Safety
-/// A non-NULL `p` must point to `n` valid elements.
-pub unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
+/// A non-NULL `p` points to `n` valid elements that are not written during `'a`.
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
     if n == 0 {
         Ok(&[])
     } else if p.is_null() {
         Err(FmiError::arg(format!("{what} is NULL but nvr = {n}")))
-    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        Err(FmiError::arg(format!("nvr = {n} is too large")))
     } else {
-        Ok(std::slice::from_raw_parts(p, n))
+        check_len::<T>(n)?;
+        // SAFETY: non-NULL, `n` elements by the caller's contract, `n * size_of::<T>()`
+        // checked against isize::MAX above.
+        Ok(unsafe { std::slice::from_raw_parts(p, n) })
     }
 }
 
 /// Mutable counterpart of [`slice`].
 ///
 /// # Safety
-/// A non-NULL `p` must point to `n` valid, writable elements.
-pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
+/// A non-NULL `p` points to `n` valid, writable elements not otherwise referenced during `'a`.
+pub(crate) unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
     if n == 0 {
         Ok(&mut [])
     } else if p.is_null() {
         Err(FmiError::arg(format!("{what} is NULL but nvr = {n}")))
-    } else if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        Err(FmiError::arg(format!("nvr = {n} is too large")))
     } else {
-        Ok(std::slice::from_raw_parts_mut(p, n))
+        check_len::<T>(n)?;
+        // SAFETY: as in `slice`, and the elements are writable and unaliased by the contract.
+        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
 }
 
-/// A C string argument as Rust text (lossy); None for NULL.
+/// A C string argument as Rust text (lossy UTF-8); None for NULL.
 ///
 /// # Safety
-/// A non-NULL `s` must be a NUL-terminated string.
-pub unsafe fn text(s: fmi2String) -> Option<String> {
+/// A non-NULL `s` is a NUL-terminated string valid during `'a`.
+pub(crate) unsafe fn text<'a>(s: fmi2String) -> Option<Cow<'a, str>> {
     if s.is_null() {
         None
     } else {
-        Some(CStr::from_ptr(s).to_string_lossy().into_owned())
+        // SAFETY: non-NULL and NUL-terminated by the caller's contract.
+        Some(unsafe { CStr::from_ptr(s) }.to_string_lossy())
     }
 }
 
@@ -134,24 +234,27 @@ pub unsafe fn text(s: fmi2String) -> Option<String> {
 /// callbacks, an empty name, Model Exchange or a wrong GUID.
 ///
 /// # Safety
-/// Pointer arguments are NULL or valid as FMI 2.0 prescribes.
-pub unsafe fn instantiate(
+/// Each pointer argument is NULL or valid as FMI 2.0 prescribes: strings NUL-terminated,
+/// `functions` a callback table whose logger (if any) stays callable with its
+/// componentEnvironment until fmi2FreeInstance.
+pub(crate) unsafe fn instantiate(
     name: fmi2String,
     fmu_type: fmi2Type,
     guid: fmi2String,
-    resource_location: fmi2String,
     functions: *const fmi2CallbackFunctions,
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
-    if functions.is_null() {
+    // SAFETY: NULL or a valid callback table by the contract (fmi2CallbackFunctions is Copy).
+    let Some(cb) = (unsafe { functions.as_ref() }).copied() else {
         return std::ptr::null_mut();
-    }
-    let cb = *functions;
+    };
     if cb.logger.is_none() {
         return std::ptr::null_mut();
     }
-    let name = text(name).unwrap_or_default();
-    let logger = Logger::new(cb.logger, cb.componentEnvironment, &name, logging_on != fmi2False);
+    // SAFETY: NULL or NUL-terminated by the contract.
+    let name = unsafe { text(name) }.unwrap_or_default();
+    // SAFETY: the logger and its environment stay valid until fmi2FreeInstance (contract).
+    let logger = unsafe { Logger::new(cb.logger, cb.componentEnvironment, &name, logging_on != fmi2False) };
     let reject = |msg: String| {
         logger.error(&format!("fmi2Instantiate: {msg}"));
         std::ptr::null_mut()
@@ -164,30 +267,38 @@ pub unsafe fn instantiate(
             "fmuType = {fmu_type} is not supported: {MODEL_IDENTIFIER} implements co-simulation only (fmi2CoSimulation = 1)"
         ));
     }
-    match text(guid) {
+    // SAFETY: NULL or NUL-terminated by the contract.
+    match unsafe { text(guid) } {
         Some(g) if g == GUID => {}
         Some(g) => return reject(format!("wrong GUID {g:?}: this binary implements {GUID}")),
         None => return reject(format!("fmuGUID is NULL: this binary implements {GUID}")),
     }
-    let resource_location = text(resource_location);
-    let inst = Box::new(Instance { magic: INSTANCE_MAGIC, name, logger, resource_location, model: Model::default() });
-    inst.logger.event(&format!("fmi2Instantiate: instance {:?} of {MODEL_IDENTIFIER} created", inst.name));
+    logger.event(&format!("fmi2Instantiate: instance {name:?} of {MODEL_IDENTIFIER} created"));
+    // the resource location is not needed: the FMU has no resources
+    let inst = Box::new(Instance { magic: INSTANCE_MAGIC, logger, model: Model::default() });
     Box::into_raw(inst) as fmi2Component
 }
 
 /// fmi2FreeInstance: frees the instance if the call is allowed in its state.
 ///
 /// # Safety
-/// `c` is NULL or a live component.
-pub unsafe fn free_instance(c: fmi2Component) {
-    let st = call(c, Func::FreeInstance, |i| {
-        i.logger.event("fmi2FreeInstance");
-        Ok(fmi2Status::fmi2OK)
-    });
+/// `c` is NULL or a live component (as for [`call`]); after an fmi2OK from the state check
+/// the importer does not use it again.
+pub(crate) unsafe fn free_instance(c: fmi2Component) {
+    // SAFETY: the caller's contract is `call`'s.
+    let st = unsafe {
+        call(c, Func::FreeInstance, |i| {
+            i.logger.event("fmi2FreeInstance");
+            Ok(fmi2Status::fmi2OK)
+        })
+    };
     if st == fmi2Status::fmi2OK {
         guard((), || {
-            let mut b = Box::from_raw(c as *mut Instance);
-            b.magic = 0;
+            // SAFETY: `call` accepted `c`: a live instance made by Box::into_raw in `instantiate`.
+            let mut b = unsafe { Box::from_raw(c as *mut Instance) };
+            // a volatile write, so the compiler cannot drop the store into memory about to be freed
+            // SAFETY: a valid, aligned field of the live box.
+            unsafe { std::ptr::write_volatile(&mut b.magic, 0) };
             drop(b);
         });
     }
@@ -196,12 +307,15 @@ pub unsafe fn free_instance(c: fmi2Component) {
 /// The snapshot behind an `fmi2FMUstate`, checked.
 ///
 /// # Safety
-/// `s` is NULL or a pointer returned by this FMU's fmi2GetFMUstate / fmi2DeSerializeFMUstate.
-pub unsafe fn snapshot<'a>(s: fmi2FMUstate) -> FmiResult<&'a mut Snapshot> {
+/// `s` is NULL or a pointer returned by this FMU's fmi2GetFMUstate / fmi2DeSerializeFMUstate
+/// not otherwise referenced during `'a`.
+pub(crate) unsafe fn snapshot<'a>(s: fmi2FMUstate) -> FmiResult<&'a mut Snapshot> {
     if s.is_null() {
         return Err(FmiError::arg("FMUstate is NULL"));
     }
-    let snap = &mut *(s as *mut Snapshot);
+    // SAFETY: non-NULL; a snapshot of this FMU by the contract (the marker catches most
+    // freed or foreign pointers).
+    let snap = unsafe { &mut *(s as *mut Snapshot) };
     if snap.magic != SNAPSHOT_MAGIC {
         return Err(FmiError::arg("FMUstate is not a live state of this FMU (freed or foreign)"));
     }
@@ -209,17 +323,19 @@ pub unsafe fn snapshot<'a>(s: fmi2FMUstate) -> FmiResult<&'a mut Snapshot> {
 }
 
 /// A new boxed snapshot as an `fmi2FMUstate`.
-pub fn new_snapshot(model: Model) -> fmi2FMUstate {
+pub(crate) fn new_snapshot(model: Model) -> fmi2FMUstate {
     Box::into_raw(Box::new(Snapshot { magic: SNAPSHOT_MAGIC, model })) as fmi2FMUstate
 }
 
 /// Frees a snapshot.
 ///
 /// # Safety
-/// `s` was checked with [`snapshot`].
-pub unsafe fn free_snapshot(s: fmi2FMUstate) {
-    let mut b = Box::from_raw(s as *mut Snapshot);
-    b.magic = 0;
+/// `s` was checked with [`snapshot`] and is not used again.
+pub(crate) unsafe fn free_snapshot(s: fmi2FMUstate) {
+    // SAFETY: checked with `snapshot`: a live box made by `new_snapshot`.
+    let mut b = unsafe { Box::from_raw(s as *mut Snapshot) };
+    // SAFETY: a valid, aligned field of the live box (volatile: see free_instance).
+    unsafe { std::ptr::write_volatile(&mut b.magic, 0) };
     drop(b);
 }
 
@@ -239,5 +355,25 @@ impl Instance {
     /// Serialized bytes of a model part.
     pub fn bytes_of(m: &Model) -> FmiResult<Vec<u8>> {
         snapshot::to_bytes(m).map_err(FmiError::arg)
+    }
+
+    /// The answer of the five fmi2Get*Status functions: `answer` where the status kind
+    /// exists for this FMU (fmi2LastSuccessfulTime, fmi2Terminated), written to `v`; else
+    /// fmi2Discard with a message (steps are synchronous: no pending or DoStep status).
+    pub fn status<T>(&self, f: Func, v: &mut T, answer: Option<T>) -> FmiResult<fmi2Status> {
+        match answer {
+            Some(a) => {
+                *v = a;
+                Ok(fmi2Status::fmi2OK)
+            }
+            None => {
+                self.logger.log(
+                    fmi2Status::fmi2Discard,
+                    "logStatusDiscard",
+                    &format!("{}: status not available (steps are synchronous and never pending)", f.name()),
+                );
+                Ok(fmi2Status::fmi2Discard)
+            }
+        }
     }
 }

@@ -1,21 +1,59 @@
 //! Logging through the importer's callback, with finished text and the categories of
 //! modelDescription.xml. Errors are always logged; other messages only when their category
 //! is enabled (fmi2Instantiate's loggingOn, fmi2SetDebugLogging).
+//!
+//! The enabled categories are one bit each in a `u32` (no heap), and the check a master's
+//! stepping loop makes on every successful call ([`Logger::log_all`]) is one bit test.
 
 use super::types::*;
 use super::vars::LOG_CATEGORIES;
 use std::ffi::CString;
 
-/// Per-instance logger: the callbacks, the instance name and the enabled categories.
+/// Bit of a log category in [`Logger`]'s mask: its index in modelDescription.xml's
+/// LogCategories (build.rs fails the build when a category the code uses is missing).
+const fn bit(cat: &str) -> u32 {
+    let mut i = 0;
+    while i < LOG_CATEGORIES.len() {
+        if eq(LOG_CATEGORIES[i].as_bytes(), cat.as_bytes()) {
+            return 1 << i;
+        }
+        i += 1;
+    }
+    0
+}
+
+const fn eq(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+// one bit per category in a u32
+const _: () = assert!(LOG_CATEGORIES.len() <= 32, "more than 32 log categories");
+const LOG_ALL: u32 = bit("logAll");
+const _: () = assert!(LOG_ALL != 0, "logAll is not declared in LogCategories");
+const ALL_CATEGORIES: u32 = if LOG_CATEGORIES.len() == 32 { u32::MAX } else { (1 << LOG_CATEGORIES.len()) - 1 };
+
+/// Per-instance logger: the callback, the importer's environment pointer, the instance name
+/// and the enabled categories.
 pub struct Logger {
     callback: fmi2CallbackLogger,
     env: fmi2ComponentEnvironment,
     name: CString,
-    enabled: Vec<bool>,
+    enabled: u32,
 }
 
-// The logger only holds the importer's opaque pointers; the importer is responsible for
-// calling an instance from one thread at a time (FMI 2.0, 2.1.4).
+// SAFETY: the logger only holds the importer's opaque pointers and calls the callback with
+// them; the importer is responsible for calling an instance from one thread at a time
+// (FMI 2.0, section 2.1.4), which is all that moving the instance between threads needs.
 unsafe impl Send for Logger {}
 
 /// Makes a C string of finished text: '%' escaped as "%%" (some importers printf-format the
@@ -26,36 +64,56 @@ pub fn c_text(s: &str) -> CString {
 }
 
 impl Logger {
-    pub fn new(callback: fmi2CallbackLogger, env: fmi2ComponentEnvironment, name: &str, on: bool) -> Self {
-        Logger { callback, env, name: c_text(name), enabled: vec![on; LOG_CATEGORIES.len()] }
+    /// A logger that sends to `callback` (if any) with `env` and the instance `name`.
+    ///
+    /// # Safety
+    /// `callback` is None or a function of the `fmi2CallbackLogger` type that stays callable
+    /// with `env` for the whole life of the logger (the importer's promise for the callbacks
+    /// it passes to fmi2Instantiate).
+    pub(crate) unsafe fn new(callback: fmi2CallbackLogger, env: fmi2ComponentEnvironment, name: &str, on: bool) -> Self {
+        Logger { callback, env, name: c_text(name), enabled: if on { ALL_CATEGORIES } else { 0 } }
     }
 
     fn index(cat: &str) -> Option<usize> {
         LOG_CATEGORIES.iter().position(|c| *c == cat)
     }
 
+    /// The instance name given to fmi2Instantiate (as sent with every message).
+    pub fn instance_name(&self) -> &std::ffi::CStr {
+        &self.name
+    }
+
     /// Whether messages of `cat` are sent (logAll enables every category).
     pub fn is_enabled(&self, cat: &str) -> bool {
-        let all = Self::index("logAll").map(|i| self.enabled[i]).unwrap_or(false);
-        all || Self::index(cat).map(|i| self.enabled[i]).unwrap_or(false)
+        self.log_all() || Self::index(cat).is_some_and(|i| self.enabled & (1 << i) != 0)
+    }
+
+    /// Whether logAll is enabled (the per-call trace of every successful call).
+    #[inline]
+    pub fn log_all(&self) -> bool {
+        self.enabled & LOG_ALL != 0
     }
 
     /// fmi2SetDebugLogging: `None` = all categories; otherwise the listed ones (all names
     /// are checked before anything changes).
-    pub fn set(&mut self, on: bool, cats: Option<&[String]>) -> Result<(), String> {
-        match cats {
-            None => self.enabled.iter_mut().for_each(|e| *e = on),
+    pub fn set<'a>(&mut self, on: bool, cats: Option<impl IntoIterator<Item = &'a str>>) -> Result<(), String> {
+        let mask = match cats {
+            None => ALL_CATEGORIES,
             Some(list) => {
-                let mut idx = Vec::with_capacity(list.len());
+                let mut m = 0;
                 for c in list {
-                    idx.push(Self::index(c).ok_or_else(|| {
+                    let i = Self::index(c).ok_or_else(|| {
                         format!("unknown log category {c:?}: allowed {}", LOG_CATEGORIES.join(", "))
-                    })?);
+                    })?;
+                    m |= 1 << i;
                 }
-                for i in idx {
-                    self.enabled[i] = on;
-                }
+                m
             }
+        };
+        if on {
+            self.enabled |= mask;
+        } else {
+            self.enabled &= !mask;
         }
         Ok(())
     }
@@ -65,8 +123,9 @@ impl Logger {
         if let Some(cb) = self.callback {
             let cat = c_text(cat);
             let msg = c_text(msg);
-            // SAFETY: the callback was supplied by the importer for this purpose; all
-            // pointers are valid NUL-terminated strings for the duration of the call.
+            // SAFETY: `new`'s contract: the callback is the importer's logger, callable with
+            // its environment pointer; every string is NUL-terminated and outlives the call;
+            // no variadic arguments follow the finished message.
             unsafe { cb(self.env, self.name.as_ptr(), status, cat.as_ptr(), msg.as_ptr()) }
         }
     }

@@ -9,13 +9,17 @@
 //!   the [`Isolator`](crate::stepper::Isolator)), plain serde data = the FMU state;
 //! - [`snapshot`]: in-memory FMU states and their versioned, checksummed byte format;
 //! - [`logger`]: the importer's logger callback with categories;
-//! - [`instance`]: the instance and the ONE boundary helper (`call`) every export uses;
+//! - [`instance`]: the instance and the boundary: the `ffi_fn!` macro that wraps every
+//!   export (catch_unwind, default return on panic), `call` (component check, state table,
+//!   error logging) and the `arg_*!` macros, the only place raw pointer arguments are read;
 //! - [`exports`]: the 34 `extern "C"` functions, each a few lines.
 //!
 //! No global mutable state: many instances may live in one process and in several threads.
 
-pub mod exports;
+// first: its macros (ffi_fn!, arg_slice!, ...) are used by exports
+#[macro_use]
 pub mod instance;
+pub mod exports;
 pub mod logger;
 pub mod model;
 pub mod snapshot;

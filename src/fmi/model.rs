@@ -145,9 +145,9 @@ impl Model {
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
         // outputs are computed once for the whole call
-        let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
-        for (i, info) in infos.iter().enumerate() {
-            out[i] = match (info.var, o) {
+        let o = if infos.clone().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
+        for (slot, info) in out.iter_mut().zip(infos) {
+            *slot = match (info.var, o) {
                 (Var::F1, Some(o)) => o.f1,
                 (Var::F2, Some(o)) => o.f2,
                 (Var::Y, Some(o)) => o.y,
@@ -160,8 +160,8 @@ impl Model {
     /// Reads several Integer (Enumeration) variables.
     pub fn get_integers(&self, vrs: &[u32], out: &mut [i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
-        for (i, info) in infos.iter().enumerate() {
-            out[i] = match info.var {
+        for (slot, info) in out.iter_mut().zip(infos) {
+            *slot = match info.var {
                 Var::Memory => self.memory,
                 v => return Err(FmiError::arg(format!("variable {} is not an Integer", v.info().name))),
             };
@@ -190,7 +190,7 @@ impl Model {
     /// state, finite value) before any is changed.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        for (info, &v) in infos.iter().zip(values) {
+        for (info, &v) in infos.clone().zip(values) {
             self.check_settable(info)?;
             if !v.is_finite() {
                 return Err(FmiError::arg(format!(
@@ -199,7 +199,7 @@ impl Model {
                 )));
             }
         }
-        for (info, &v) in infos.iter().zip(values) {
+        for (info, &v) in infos.zip(values) {
             let p = &mut self.params;
             match info.var {
                 Var::X1 => self.x[0] = v,
@@ -223,10 +223,10 @@ impl Model {
     /// validated at fmi2ExitInitializationMode like every parameter).
     pub fn set_integers(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
-        for info in &infos {
+        for info in infos.clone() {
             self.check_settable(info)?;
         }
-        for (info, &v) in infos.iter().zip(values) {
+        for (info, &v) in infos.zip(values) {
             if info.var == Var::Memory {
                 self.memory = v;
             }
@@ -237,9 +237,8 @@ impl Model {
     /// fmi2SetRealInputDerivatives: order 1 only, inputs only, finite values.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        let mut idx = Vec::with_capacity(infos.len());
-        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
-            let i = input_index(info.var).ok_or_else(|| {
+        for ((info, &o), &v) in infos.clone().zip(orders).zip(values) {
+            input_index(info.var).ok_or_else(|| {
                 FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name))
             })?;
             if o != 1 {
@@ -254,10 +253,11 @@ impl Model {
                     info.name
                 )));
             }
-            idx.push((i, v));
         }
-        for (i, v) in idx {
-            self.dx[i] = v;
+        for (info, &v) in infos.zip(values) {
+            if let Some(i) = input_index(info.var) {
+                self.dx[i] = v;
+            }
         }
         Ok(())
     }
@@ -422,22 +422,18 @@ pub fn horizon_steps(span: f64, max_step: f64) -> f64 {
     2.0 * (span / max_step).ceil() + 1024.0
 }
 
-/// Looks up value references of one base type; an unknown one is an error naming it.
-pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vec<&'static VarInfo>> {
-    vrs.iter()
-        .map(|&vr| {
-            let v = match base {
-                BaseType::Real => vars::real_var(vr),
-                BaseType::Integer => vars::integer_var(vr),
-            };
-            v.ok_or_else(|| {
-                let known: Vec<String> = vars::VARIABLES
-                    .iter()
-                    .filter(|v| v.base == base)
-                    .map(|v| format!("{} ({})", v.vr, v.name))
-                    .collect();
-                FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", ")))
-            })
-        })
-        .collect()
+/// Looks up value references of one base type; an unknown one is an error naming it. All
+/// are checked before the variables are handed out (as an iterator: no allocation on the
+/// stepping loop's calls; clone it to go over them twice).
+pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<impl Iterator<Item = &'static VarInfo> + Clone + '_> {
+    let find = move |vr: u32| match base {
+        BaseType::Real => vars::real_var(vr),
+        BaseType::Integer => vars::integer_var(vr),
+    };
+    if let Some(&vr) = vrs.iter().find(|&&vr| find(vr).is_none()) {
+        let known: Vec<String> =
+            vars::VARIABLES.iter().filter(|v| v.base == base).map(|v| format!("{} ({})", v.vr, v.name)).collect();
+        return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
+    }
+    Ok(vrs.iter().filter_map(move |&vr| find(vr)))
 }
