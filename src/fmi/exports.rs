@@ -19,13 +19,13 @@ use fmi2Status::*;
 use libc::size_t;
 
 ffi_fn! {
-    fn fmi2GetTypesPlatform() -> *const fmi2Char, panic => std::ptr::null(); {
+    safe fn fmi2GetTypesPlatform() -> *const fmi2Char, panic => std::ptr::null(); {
         c"default".as_ptr()
     }
 }
 
 ffi_fn! {
-    fn fmi2GetVersion() -> *const fmi2Char, panic => std::ptr::null(); {
+    safe fn fmi2GetVersion() -> *const fmi2Char, panic => std::ptr::null(); {
         c"2.0".as_ptr()
     }
 }

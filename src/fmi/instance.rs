@@ -43,7 +43,8 @@ pub struct Instance {
 ///   (component check, state table for `Func`, errors logged); `body` gets `&mut Instance`
 ///   and returns `FmiResult<fmi2Status>`;
 /// - `fn name(args..) -> T, panic => default; body`: any other function; `default` is returned
-///   if the body panics.
+///   if the body panics (`safe fn name() ..` for the two without arguments, callable from
+///   safe Rust).
 ///
 /// The body is a closure outside any `unsafe` block: raw pointers are reached only through
 /// the `arg_*!` macros.
@@ -56,6 +57,13 @@ macro_rules! ffi_fn {
             // SAFETY: FMI 2.0's contract for every function on a component: `c` is NULL or a
             // live component of this FMU returned by fmi2Instantiate, used by one thread at a time.
             unsafe { $crate::fmi::instance::call($c, $crate::fmi::state::Func::$func, body) }
+        }
+    };
+    ($(#[$doc:meta])* safe fn $name:ident() -> $ret:ty, panic => $default:expr; $body:block) => {
+        $(#[$doc])*
+        #[no_mangle]
+        pub extern "C" fn $name() -> $ret {
+            $crate::fmi::instance::guard($default, || $body)
         }
     };
     ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty, panic => $default:expr; $body:block) => {
