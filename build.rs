@@ -4,6 +4,11 @@
 //! categories and default experiment are generated into `$OUT_DIR/model_description.rs`,
 //! which `src/fmi/vars.rs` includes. Any inconsistency fails the build with a message that
 //! names the variable.
+//!
+//! Steps (one function each): [`parse`] the XML into [`Description`]; [`check_root`] (FMI
+//! version, GUID, model identifier, capabilities, log categories); [`check_variables`]
+//! against `NEEDED`, each start value by [`start_value`]; [`check_model_structure`];
+//! [`generate`] the Rust source.
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
@@ -45,6 +50,11 @@ const CAPABILITIES: &[(&str, &str)] = &[
     ("canRunAsynchronuously", "false"),
 ];
 
+/// Log categories the Rust side uses (src/fmi/logger.rs).
+const USED_CATEGORIES: &[&str] = &["logEvents", "logStatusError", "logAll"];
+
+type Attrs = HashMap<String, String>;
+
 #[derive(Debug, Clone)]
 struct Variable {
     index: usize,
@@ -58,13 +68,34 @@ struct Variable {
     declared_type: Option<String>,
 }
 
+/// What the parser collects from modelDescription.xml.
+#[derive(Default)]
+struct Description {
+    root: Attrs,
+    cosim: Option<Attrs>,
+    default_exp: Attrs,
+    categories: Vec<String>,
+    vars: Vec<Variable>,
+    enum_items: BTreeMap<String, Vec<(String, i64)>>,
+    outputs: Vec<usize>,
+    initial_unknowns: Vec<usize>,
+    /// name of the SimpleType being read (for its Enumeration items)
+    current_type: Option<String>,
+}
+
+/// The checked root attributes.
+struct Root {
+    guid: String,
+    model_name: String,
+}
+
 fn fail(msg: String) -> ! {
     // cargo shows build-script stderr on failure; the panic message carries the text too.
     eprintln!("error: {XML}: {msg}");
     panic!("{XML}: {msg}");
 }
 
-fn attrs(e: &BytesStart) -> HashMap<String, String> {
+fn attrs(e: &BytesStart) -> Attrs {
     let mut m = HashMap::new();
     for a in e.attributes() {
         let a = a.unwrap_or_else(|err| fail(format!("malformed attribute: {err}")));
@@ -82,23 +113,22 @@ fn main() {
     println!("cargo:rerun-if-changed={XML}");
     println!("cargo:rerun-if-changed=build.rs");
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
-    let text = std::fs::read_to_string(manifest.join(XML))
-        .unwrap_or_else(|e| fail(format!("cannot read: {e}")));
+    let text = std::fs::read_to_string(manifest.join(XML)).unwrap_or_else(|e| fail(format!("cannot read: {e}")));
+    let d = parse(&text);
+    let root = check_root(&d);
+    let (gen_vars, by_name, out_idx) = check_variables(&d);
+    check_model_structure(&d, &out_idx);
+    let g = generate(&d, &root, &gen_vars, &by_name);
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("model_description.rs");
+    std::fs::write(&out, g).unwrap_or_else(|e| fail(format!("cannot write {}: {e}", out.display())));
+}
 
-    let mut reader = Reader::from_str(&text);
+/// Reads the XML into a [`Description`] (elements are recognized by their parent).
+fn parse(text: &str) -> Description {
+    let mut reader = Reader::from_str(text);
     reader.config_mut().trim_text(true);
-
-    let mut root: HashMap<String, String> = HashMap::new();
-    let mut cosim: Option<HashMap<String, String>> = None;
-    let mut default_exp: HashMap<String, String> = HashMap::new();
-    let mut categories: Vec<String> = Vec::new();
-    let mut vars: Vec<Variable> = Vec::new();
-    let mut enum_items: BTreeMap<String, Vec<(String, i64)>> = BTreeMap::new();
-    let mut outputs: Vec<usize> = Vec::new();
-    let mut initial_unknowns: Vec<usize> = Vec::new();
+    let mut d = Description::default();
     let mut path: Vec<String> = Vec::new();
-    let mut current_type: Option<String> = None;
-
     loop {
         let ev = reader
             .read_event()
@@ -114,90 +144,106 @@ fn main() {
             _ => continue,
         };
         let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-        let a = attrs(&e);
-        let parent = path.last().map(String::as_str).unwrap_or("");
-        match (parent, tag.as_str()) {
-            ("", "fmiModelDescription") => root = a,
-            ("fmiModelDescription", "CoSimulation") => cosim = Some(a),
+        d.element(path.last().map(String::as_str).unwrap_or(""), &tag, attrs(&e));
+        if !empty {
+            path.push(tag);
+        }
+    }
+    d
+}
+
+impl Description {
+    /// One element `tag` inside `parent`.
+    fn element(&mut self, parent: &str, tag: &str, a: Attrs) {
+        match (parent, tag) {
+            ("", "fmiModelDescription") => self.root = a,
+            ("fmiModelDescription", "CoSimulation") => self.cosim = Some(a),
             ("fmiModelDescription", "ModelExchange") => {
                 fail("a ModelExchange element is declared, but this FMU implements co-simulation only".into())
             }
-            ("fmiModelDescription", "DefaultExperiment") => default_exp = a,
-            ("LogCategories", "Category") => {
-                let n = a.get("name").cloned().unwrap_or_else(|| fail("LogCategories: a Category without name".into()));
-                if categories.contains(&n) {
-                    fail(format!("log category {n} is declared twice"));
-                }
-                if n.contains('%') {
-                    fail(format!("log category {n} contains '%'"));
-                }
-                categories.push(n);
-            }
-            ("TypeDefinitions", "SimpleType") => {
-                current_type = a.get("name").cloned();
-            }
-            ("Enumeration", "Item") => {
-                let t = current_type.clone().unwrap_or_default();
-                let n = a.get("name").cloned().unwrap_or_default();
-                let v: i64 = a
-                    .get("value")
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or_else(|| fail(format!("enumeration item {n} of type {t} has no integer value")));
-                enum_items.entry(t).or_default().push((n, v));
-            }
-            ("ModelVariables", "ScalarVariable") => {
-                let name = a.get("name").cloned().unwrap_or_else(|| {
-                    fail(format!("ScalarVariable number {} has no name", vars.len() + 1))
-                });
-                let vr: u32 = a
-                    .get("valueReference")
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or_else(|| fail(format!("variable {name}: missing or invalid valueReference")));
-                vars.push(Variable {
-                    index: vars.len() + 1,
-                    name,
-                    vr,
-                    causality: a.get("causality").cloned().unwrap_or_else(|| "local".into()),
-                    variability: a.get("variability").cloned().unwrap_or_else(|| "continuous".into()),
-                    initial: a.get("initial").cloned(),
-                    base_type: String::new(),
-                    start: None,
-                    declared_type: None,
-                });
-            }
-            ("ScalarVariable", t @ ("Real" | "Integer" | "Boolean" | "String" | "Enumeration")) => {
-                let v = vars.last_mut().unwrap();
-                if !v.base_type.is_empty() {
-                    fail(format!("variable {}: more than one type element", v.name));
-                }
-                v.base_type = t.to_string();
-                v.start = a.get("start").cloned();
-                v.declared_type = a.get("declaredType").cloned();
-            }
+            ("fmiModelDescription", "DefaultExperiment") => self.default_exp = a,
+            ("LogCategories", "Category") => self.category(&a),
+            ("TypeDefinitions", "SimpleType") => self.current_type = a.get("name").cloned(),
+            ("Enumeration", "Item") => self.enum_item(&a),
+            ("ModelVariables", "ScalarVariable") => self.variable(&a),
+            ("ScalarVariable", t @ ("Real" | "Integer" | "Boolean" | "String" | "Enumeration")) => self.type_element(t, &a),
             ("Outputs", "Unknown") | ("InitialUnknowns", "Unknown") => {
                 let idx: usize = a
                     .get("index")
                     .and_then(|v| v.parse().ok())
                     .unwrap_or_else(|| fail(format!("ModelStructure/{parent}: Unknown without a valid index")));
-                if parent == "Outputs" { outputs.push(idx) } else { initial_unknowns.push(idx) }
+                if parent == "Outputs" { self.outputs.push(idx) } else { self.initial_unknowns.push(idx) }
             }
             _ => {}
         }
-        if !empty {
-            path.push(tag);
-        }
     }
 
-    // ---- root and capabilities
-    if root.get("fmiVersion").map(String::as_str) != Some("2.0") {
+    fn category(&mut self, a: &Attrs) {
+        let n = a.get("name").cloned().unwrap_or_else(|| fail("LogCategories: a Category without name".into()));
+        if self.categories.contains(&n) {
+            fail(format!("log category {n} is declared twice"));
+        }
+        if n.contains('%') {
+            fail(format!("log category {n} contains '%'"));
+        }
+        self.categories.push(n);
+    }
+
+    fn enum_item(&mut self, a: &Attrs) {
+        let t = self.current_type.clone().unwrap_or_default();
+        let n = a.get("name").cloned().unwrap_or_default();
+        let v: i64 = a
+            .get("value")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| fail(format!("enumeration item {n} of type {t} has no integer value")));
+        self.enum_items.entry(t).or_default().push((n, v));
+    }
+
+    fn variable(&mut self, a: &Attrs) {
+        let name = a
+            .get("name")
+            .cloned()
+            .unwrap_or_else(|| fail(format!("ScalarVariable number {} has no name", self.vars.len() + 1)));
+        let vr: u32 = a
+            .get("valueReference")
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| fail(format!("variable {name}: missing or invalid valueReference")));
+        self.vars.push(Variable {
+            index: self.vars.len() + 1,
+            name,
+            vr,
+            causality: a.get("causality").cloned().unwrap_or_else(|| "local".into()),
+            variability: a.get("variability").cloned().unwrap_or_else(|| "continuous".into()),
+            initial: a.get("initial").cloned(),
+            base_type: String::new(),
+            start: None,
+            declared_type: None,
+        });
+    }
+
+    /// The type element (Real, Integer, ...) of the last ScalarVariable.
+    fn type_element(&mut self, t: &str, a: &Attrs) {
+        let v = self.vars.last_mut().unwrap();
+        if !v.base_type.is_empty() {
+            fail(format!("variable {}: more than one type element", v.name));
+        }
+        v.base_type = t.to_string();
+        v.start = a.get("start").cloned();
+        v.declared_type = a.get("declaredType").cloned();
+    }
+}
+
+/// FMI version, GUID, model name and identifier, capabilities, used log categories.
+fn check_root(d: &Description) -> Root {
+    if d.root.get("fmiVersion").map(String::as_str) != Some("2.0") {
         fail("fmiVersion must be \"2.0\"".into());
     }
-    let guid = root.get("guid").cloned().unwrap_or_else(|| fail("fmiModelDescription has no guid".into()));
+    let guid = d.root.get("guid").cloned().unwrap_or_else(|| fail("fmiModelDescription has no guid".into()));
     if guid.is_empty() || guid.contains('"') || guid.contains('\\') {
         fail(format!("guid {guid:?} is empty or contains quote/backslash"));
     }
-    let model_name = root.get("modelName").cloned().unwrap_or_else(|| fail("no modelName".into()));
-    let cosim = cosim.unwrap_or_else(|| fail("no CoSimulation element".into()));
+    let model_name = d.root.get("modelName").cloned().unwrap_or_else(|| fail("no modelName".into()));
+    let cosim = d.cosim.as_ref().unwrap_or_else(|| fail("no CoSimulation element".into()));
     match cosim.get("modelIdentifier") {
         Some(id) if id == MODEL_IDENTIFIER => {}
         other => fail(format!("CoSimulation modelIdentifier is {other:?}, must be {MODEL_IDENTIFIER}")),
@@ -208,16 +254,20 @@ fn main() {
             fail(format!("CoSimulation capability {cap} is {got}, the implementation needs {want}"));
         }
     }
-    for c in ["logEvents", "logStatusError", "logAll"] {
-        if !categories.iter().any(|x| x == c) {
+    for c in USED_CATEGORIES {
+        if !d.categories.iter().any(|x| x == c) {
             fail(format!("log category {c} is used by the Rust side but not declared in LogCategories"));
         }
     }
+    Root { guid, model_name }
+}
 
-    // ---- variables against NEEDED
+/// Every declared variable against `NEEDED` (and the reverse); returns the generated
+/// `VarInfo` lines, the variables by name and the ModelVariables indices of the outputs.
+fn check_variables(d: &Description) -> (String, HashMap<&str, &Variable>, Vec<usize>) {
     let mut by_name: HashMap<&str, &Variable> = HashMap::new();
     let mut vrs: HashSet<u32> = HashSet::new();
-    for v in &vars {
+    for v in &d.vars {
         if v.base_type.is_empty() {
             fail(format!("variable {}: no type element (Real/Integer/Boolean/String/Enumeration)", v.name));
         }
@@ -246,45 +296,10 @@ fn main() {
         if v.variability != *var {
             fail(format!("variable {name}: variability is {}, the Rust side needs {var}", v.variability));
         }
-        let start = match *caus {
-            "output" => {
-                if v.start.is_some() {
-                    fail(format!("variable {name}: an output with initial=calculated must not have a start value"));
-                }
-                if v.initial.as_deref().unwrap_or("calculated") != "calculated" {
-                    fail(format!("variable {name}: outputs must have initial=calculated"));
-                }
-                out_idx.push(v.index);
-                "None".to_string()
-            }
-            _ => {
-                let s = v
-                    .start
-                    .as_deref()
-                    .unwrap_or_else(|| fail(format!("variable {name}: an {caus} needs a start value")));
-                match *ty {
-                    "Real" => {
-                        let x: f64 = s.trim().parse().unwrap_or_else(|_| fail(format!("variable {name}: start {s:?} is not a number")));
-                        if !x.is_finite() {
-                            fail(format!("variable {name}: start {s} is not finite"));
-                        }
-                        format!("Some(Start::Real({x:?}))")
-                    }
-                    "Integer" | "Enumeration" => {
-                        let x: i32 = s.trim().parse().unwrap_or_else(|_| fail(format!("variable {name}: start {s:?} is not an integer")));
-                        if *ty == "Enumeration" {
-                            let dt = v.declared_type.clone().unwrap_or_else(|| fail(format!("variable {name}: Enumeration without declaredType")));
-                            let items = enum_items.get(&dt).unwrap_or_else(|| fail(format!("variable {name}: declaredType {dt} is not defined")));
-                            if !items.iter().any(|(_, val)| *val == x as i64) {
-                                fail(format!("variable {name}: start {x} is not an item of {dt}"));
-                            }
-                        }
-                        format!("Some(Start::Integer({x}))")
-                    }
-                    _ => fail(format!("variable {name}: type {ty} is not supported by the Rust side")),
-                }
-            }
-        };
+        if *caus == "output" {
+            out_idx.push(v.index);
+        }
+        let start = start_value(v, ty, caus, &d.enum_items);
         let bt = if *ty == "Enumeration" { "Integer" } else { ty };
         let c = match *caus { "input" => "Input", "output" => "Output", _ => "Parameter" };
         let va = match *var { "continuous" => "Continuous", _ => "Fixed" };
@@ -295,29 +310,77 @@ fn main() {
         )
         .unwrap();
     }
-    let mut o = outputs.clone();
-    o.sort();
+    (gen_vars, by_name, out_idx)
+}
+
+/// The `start` field of a variable's `VarInfo`: outputs (initial = calculated) have none;
+/// inputs and parameters need one, finite for Real, an item of the declared type for
+/// Enumeration.
+fn start_value(v: &Variable, ty: &str, caus: &str, enum_items: &BTreeMap<String, Vec<(String, i64)>>) -> String {
+    let name = &v.name;
+    if caus == "output" {
+        if v.start.is_some() {
+            fail(format!("variable {name}: an output with initial=calculated must not have a start value"));
+        }
+        if v.initial.as_deref().unwrap_or("calculated") != "calculated" {
+            fail(format!("variable {name}: outputs must have initial=calculated"));
+        }
+        return "None".to_string();
+    }
+    let s = v.start.as_deref().unwrap_or_else(|| fail(format!("variable {name}: an {caus} needs a start value")));
+    match ty {
+        "Real" => {
+            let x: f64 = s.trim().parse().unwrap_or_else(|_| fail(format!("variable {name}: start {s:?} is not a number")));
+            if !x.is_finite() {
+                fail(format!("variable {name}: start {s} is not finite"));
+            }
+            format!("Some(Start::Real({x:?}))")
+        }
+        "Integer" | "Enumeration" => {
+            let x: i32 = s.trim().parse().unwrap_or_else(|_| fail(format!("variable {name}: start {s:?} is not an integer")));
+            if ty == "Enumeration" {
+                let dt = v.declared_type.clone().unwrap_or_else(|| fail(format!("variable {name}: Enumeration without declaredType")));
+                let items = enum_items.get(&dt).unwrap_or_else(|| fail(format!("variable {name}: declaredType {dt} is not defined")));
+                if !items.iter().any(|(_, val)| *val == x as i64) {
+                    fail(format!("variable {name}: start {x} is not an item of {dt}"));
+                }
+            }
+            format!("Some(Start::Integer({x}))")
+        }
+        _ => fail(format!("variable {name}: type {ty} is not supported by the Rust side")),
+    }
+}
+
+/// ModelStructure: Outputs and InitialUnknowns list exactly the outputs.
+fn check_model_structure(d: &Description, out_idx: &[usize]) {
+    let mut out_idx = out_idx.to_vec();
     out_idx.sort();
+    let mut o = d.outputs.clone();
+    o.sort();
     if o != out_idx {
         fail(format!("ModelStructure/Outputs lists indices {o:?}, but the outputs are at {out_idx:?}"));
     }
-    let mut iu = initial_unknowns.clone();
+    let mut iu = d.initial_unknowns.clone();
     iu.sort();
     if iu != out_idx {
         fail(format!("ModelStructure/InitialUnknowns lists {iu:?}, expected the outputs {out_idx:?}"));
     }
+}
 
-    let num = |k: &str| -> String {
-        match default_exp.get(k) {
-            Some(s) => {
-                let x: f64 = s.parse().unwrap_or_else(|_| fail(format!("DefaultExperiment {k}={s:?} is not a number")));
-                format!("Some({x:?})")
-            }
-            None => "None".into(),
+/// A DefaultExperiment attribute as Rust source (`Some(x)` / `None`).
+fn default_experiment(d: &Description, k: &str) -> String {
+    match d.default_exp.get(k) {
+        Some(s) => {
+            let x: f64 = s.parse().unwrap_or_else(|_| fail(format!("DefaultExperiment {k}={s:?} is not a number")));
+            format!("Some({x:?})")
         }
-    };
+        None => "None".into(),
+    }
+}
 
-    // ---- generate
+/// The Rust source of `$OUT_DIR/model_description.rs`.
+fn generate(d: &Description, root: &Root, gen_vars: &str, by_name: &HashMap<&str, &Variable>) -> String {
+    let (guid, model_name, categories) = (&root.guid, &root.model_name, &d.categories);
     let mut g = String::new();
     writeln!(g, "// Generated by build.rs from {XML}. Do not edit.").unwrap();
     writeln!(g, "/// The GUID of modelDescription.xml; fmi2Instantiate rejects any other.").unwrap();
@@ -329,9 +392,9 @@ fn main() {
     writeln!(g, "/// LogCategories, in declaration order.").unwrap();
     writeln!(g, "pub const LOG_CATEGORIES: &[&str] = &{categories:?};").unwrap();
     writeln!(g, "/// DefaultExperiment startTime, stopTime, stepSize.").unwrap();
-    writeln!(g, "pub const DEFAULT_START_TIME: Option<f64> = {};", num("startTime")).unwrap();
-    writeln!(g, "pub const DEFAULT_STOP_TIME: Option<f64> = {};", num("stopTime")).unwrap();
-    writeln!(g, "pub const DEFAULT_STEP_SIZE: Option<f64> = {};", num("stepSize")).unwrap();
+    writeln!(g, "pub const DEFAULT_START_TIME: Option<f64> = {};", default_experiment(d, "startTime")).unwrap();
+    writeln!(g, "pub const DEFAULT_STOP_TIME: Option<f64> = {};", default_experiment(d, "stopTime")).unwrap();
+    writeln!(g, "pub const DEFAULT_STEP_SIZE: Option<f64> = {};", default_experiment(d, "stepSize")).unwrap();
     writeln!(g, "/// The model variables the Rust side implements.").unwrap();
     writeln!(g, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]").unwrap();
     writeln!(g, "pub enum Var {{").unwrap();
@@ -342,7 +405,7 @@ fn main() {
     writeln!(g, "}}").unwrap();
     writeln!(g, "/// All variables, in the order of NEEDED in build.rs.").unwrap();
     writeln!(g, "pub const VARIABLES: &[VarInfo] = &[").unwrap();
-    g.push_str(&gen_vars);
+    g.push_str(gen_vars);
     writeln!(g, "];").unwrap();
     for bt in ["Real", "Integer"] {
         writeln!(g, "/// The variable of base type {bt} (Enumeration counts as Integer) with this value reference.").unwrap();
@@ -362,7 +425,5 @@ fn main() {
     writeln!(g, "    /// Metadata of this variable.").unwrap();
     writeln!(g, "    pub const fn info(self) -> &'static VarInfo {{ &VARIABLES[self as usize] }}").unwrap();
     writeln!(g, "}}").unwrap();
-
-    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("model_description.rs");
-    std::fs::write(&out, g).unwrap_or_else(|e| fail(format!("cannot write {}: {e}", out.display())));
+    g
 }
