@@ -237,8 +237,9 @@ impl Model {
     /// fmi2SetRealInputDerivatives: order 1 only, inputs only, finite values.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        for ((info, &o), &v) in infos.clone().zip(orders).zip(values) {
-            input_index(info.var).ok_or_else(|| {
+        let mut dx = self.dx; // staged: nothing changes unless all are accepted
+        for ((info, &o), &v) in infos.zip(orders).zip(values) {
+            let i = input_index(info.var).ok_or_else(|| {
                 FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name))
             })?;
             if o != 1 {
@@ -253,12 +254,9 @@ impl Model {
                     info.name
                 )));
             }
+            dx[i] = v;
         }
-        for (info, &v) in infos.zip(values) {
-            if let Some(i) = input_index(info.var) {
-                self.dx[i] = v;
-            }
-        }
+        self.dx = dx;
         Ok(())
     }
 
