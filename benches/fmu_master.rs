@@ -118,6 +118,16 @@ fn main() {
     let st = cmd.status().expect("run the C master");
     assert!(st.success(), "the C master failed: {st}");
 
+    println!("== far-history modes per element for the horizon the stop time implies (Isolator::modes)");
+    for steps in [1e4, 1e5, 1e6, 1e7, 1e8, 1e9] {
+        let s = Settings { horizon_steps: horizon_steps(steps * 1e-5, 1e-5), ..Settings::default() };
+        let iso = Isolator::new(&Params::default(), &s, 0.0, 0.0, 0.0).unwrap();
+        println!("stop time {:>8} s ({steps:e} steps of 1e-5 s): horizon_steps {:e}, modes {:?}", steps * 1e-5, s.horizon_steps, iso.modes());
+    }
+    let d = Settings::default();
+    let iso = Isolator::new(&Params::default(), &d, 0.0, 0.0, 0.0).unwrap();
+    println!("no stop time (default): horizon_steps {:e}, modes {:?}", d.horizon_steps, iso.modes());
+
     let n: u64 = if quick { 100_000 } else { 1_000_000 };
     println!("== the stepper alone (Isolator::step_to in this process, same inputs; fastest chunk)");
     for (name, h, stop, der) in [

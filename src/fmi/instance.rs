@@ -141,7 +141,8 @@ pub fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
 /// `c` is NULL or a pointer returned by [`instantiate`] and not yet freed, and no other
 /// reference to that instance is alive during the call (FMI 2.0: one thread at a time).
 pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
-    guard(fmi2Status::fmi2Error, || {
+    // one catch_unwind on the path every call takes; the rare paths are #[cold] functions
+    let r = catch_unwind(AssertUnwindSafe(|| {
         if c.is_null() {
             return fmi2Status::fmi2Error;
         }
@@ -151,36 +152,71 @@ pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Inst
         if inst.magic != INSTANCE_MAGIC {
             return fmi2Status::fmi2Error;
         }
-        let state = inst.model.state;
-        if !f.allowed_in(state) {
-            inst.logger.error(&format!("Illegal call sequence: {} not allowed in state {state}", f.name()));
-            if state != State::Fatal {
-                inst.model.state = State::Error;
-            }
-            return fmi2Status::fmi2Error;
+        if !f.allowed_in(inst.model.state) {
+            return illegal_call(inst, f);
         }
-        let r = &mut *inst;
-        match catch_unwind(AssertUnwindSafe(move || body(r))) {
-            Ok(Ok(s)) => {
+        match body(inst) {
+            Ok(s) => {
                 if s == fmi2Status::fmi2OK && inst.logger.log_all() {
-                    inst.logger.log(s, "logAll", &format!("{}: ok (state {}, t = {:e})", f.name(), inst.model.state, inst.model.time));
+                    log_ok(inst, f);
                 }
                 s
             }
-            Ok(Err(e)) => {
-                inst.logger.error(&format!("{}: {}", f.name(), e.msg));
-                if e.enter_error_state {
-                    inst.model.state = State::Error;
-                }
-                fmi2Status::fmi2Error
-            }
-            Err(p) => {
-                let msg = panic_text(p.as_ref());
-                inst.model.state = State::Error;
-                inst.logger.error(&format!("{}: internal error (caught panic: {msg}); fmi2Reset or fmi2SetFMUstate to go on", f.name()));
-                fmi2Status::fmi2Error
-            }
+            Err(e) => rejected(inst, f, e),
         }
+    }));
+    // SAFETY: the caller's contract, as above; the body's borrow of the instance ended
+    // with the unwinding
+    r.unwrap_or_else(|p| unsafe { caught_panic(c, f, p) })
+}
+
+/// A call outside the state table: logged, fmi2Error, the Error state (Fatal stays Fatal).
+#[cold]
+fn illegal_call(inst: &mut Instance, f: Func) -> fmi2Status {
+    let state = inst.model.state;
+    inst.logger.error(&format!("Illegal call sequence: {} not allowed in state {state}", f.name()));
+    if state != State::Fatal {
+        inst.model.state = State::Error;
+    }
+    fmi2Status::fmi2Error
+}
+
+/// The logAll trace of a successful call.
+#[cold]
+fn log_ok(inst: &Instance, f: Func) {
+    let msg = format!("{}: ok (state {}, t = {:e})", f.name(), inst.model.state, inst.model.time);
+    inst.logger.log(fmi2Status::fmi2OK, "logAll", &msg);
+}
+
+/// An error returned by the body: logged; the Error state if the error says so.
+#[cold]
+fn rejected(inst: &mut Instance, f: Func, e: FmiError) -> fmi2Status {
+    inst.logger.error(&format!("{}: {}", f.name(), e.msg));
+    if e.enter_error_state {
+        inst.model.state = State::Error;
+    }
+    fmi2Status::fmi2Error
+}
+
+/// A panic caught in a call: the instance (if it is one) enters the Error state, with a message.
+///
+/// # Safety
+/// As for [`call`]; no reference to the instance is alive.
+#[cold]
+unsafe fn caught_panic(c: fmi2Component, f: Func, p: Box<dyn Any + Send>) -> fmi2Status {
+    guard(fmi2Status::fmi2Error, move || {
+        let msg = panic_text(p.as_ref());
+        drop(p);
+        if c.is_null() {
+            return fmi2Status::fmi2Error;
+        }
+        // SAFETY: the contract of this function: a live, unaliased instance (checked by its marker).
+        let inst = unsafe { &mut *(c as *mut Instance) };
+        if inst.magic == INSTANCE_MAGIC {
+            inst.model.state = State::Error;
+            inst.logger.error(&format!("{}: internal error (caught panic: {msg}); fmi2Reset or fmi2SetFMUstate to go on", f.name()));
+        }
+        fmi2Status::fmi2Error
     })
 }
 
@@ -383,5 +419,53 @@ impl Instance {
                 Ok(fmi2Status::fmi2Discard)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    static LOG: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+    extern "C" fn log_cb(_: fmi2ComponentEnvironment, _: fmi2String, _: fmi2Status, _: fmi2String, msg: fmi2String) {
+        // SAFETY: the FMU passes a NUL-terminated message.
+        let m = unsafe { CStr::from_ptr(msg) }.to_string_lossy().into_owned();
+        LOG.lock().unwrap().push(m);
+    }
+
+    type Plain = extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
+    type Variadic = unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+
+    #[test]
+    fn a_panic_in_a_body_is_an_error_and_enters_the_error_state() {
+        let cb = fmi2CallbackFunctions {
+            // SAFETY: the FMU calls the logger with exactly the five fixed arguments (no
+            // variadic ones), so the non-variadic function is called correctly (as fmpy's is)
+            logger: Some(unsafe { std::mem::transmute::<Plain, Variadic>(log_cb) }),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = std::ffi::CString::new(GUID).unwrap();
+        // SAFETY: valid strings and callback table
+        let c = unsafe { instantiate(c"p".as_ptr(), fmi2CoSimulation, guid.as_ptr(), &cb, fmi2False) };
+        assert!(!c.is_null());
+        let prev = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {})); // keep the expected panic out of the output
+        // SAFETY: `c` is live and not otherwise referenced
+        let st = unsafe { call(c, Func::SetupExperiment, |_| panic!("boom")) };
+        std::panic::set_hook(prev);
+        assert_eq!(st, fmi2Status::fmi2Error);
+        // SAFETY: as above
+        let inst = unsafe { &*(c as *const Instance) };
+        assert_eq!(inst.model.state, State::Error);
+        let log = LOG.lock().unwrap().clone();
+        assert!(log.iter().any(|m| m.contains("fmi2SetupExperiment: internal error (caught panic: boom)")), "{log:?}");
+        // an error state still allows fmi2FreeInstance
+        // SAFETY: as above; not used afterwards
+        unsafe { free_instance(c) };
     }
 }

@@ -190,7 +190,9 @@ impl Model {
     /// state, finite value) before any is changed.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        for (info, &v) in infos.clone().zip(values) {
+        // staged copies: nothing changes unless all are accepted
+        let (mut x, mut p, mut max_step, mut horizon) = (self.x, self.params, self.max_step, self.horizon);
+        for (info, &v) in infos.zip(values) {
             self.check_settable(info)?;
             if !v.is_finite() {
                 return Err(FmiError::arg(format!(
@@ -198,12 +200,9 @@ impl Model {
                     info.name
                 )));
             }
-        }
-        for (info, &v) in infos.zip(values) {
-            let p = &mut self.params;
             match info.var {
-                Var::X1 => self.x[0] = v,
-                Var::X2 => self.x[1] = v,
+                Var::X1 => x[0] = v,
+                Var::X2 => x[1] = v,
                 Var::M => p.m = v,
                 Var::K1 => p.k1 = v,
                 Var::K2 => p.k2 = v,
@@ -211,11 +210,12 @@ impl Model {
                 Var::C2 => p.c2 = v,
                 Var::Alpha1 => p.alpha1 = v,
                 Var::Alpha2 => p.alpha2 = v,
-                Var::MaxStep => self.max_step = v,
-                Var::Horizon => self.horizon = v,
-                Var::F1 | Var::F2 | Var::Y | Var::Memory => unreachable!("checked above"),
+                Var::MaxStep => max_step = v,
+                Var::Horizon => horizon = v,
+                Var::F1 | Var::F2 | Var::Y | Var::Memory => unreachable!("check_settable rejects outputs; Memory is an Integer"),
             }
         }
+        (self.x, self.params, self.max_step, self.horizon) = (x, p, max_step, horizon);
         Ok(())
     }
 
