@@ -122,7 +122,7 @@ fn main() {
     for steps in [1e4, 1e5, 1e6, 1e7, 1e8, 1e9] {
         let s = Settings { horizon_steps: horizon_steps(steps * 1e-5, 1e-5), ..Settings::default() };
         let iso = Isolator::new(&Params::default(), &s, 0.0, 0.0, 0.0).unwrap();
-        println!("stop time {:>8} s ({steps:e} steps of 1e-5 s): horizon_steps {:e}, modes {:?}", steps * 1e-5, s.horizon_steps, iso.modes());
+        println!("stop time {:>5e} s ({steps:e} steps of 1e-5 s): horizon_steps {:e}, modes {:?}", steps * 1e-5, s.horizon_steps, iso.modes());
     }
     let d = Settings::default();
     let iso = Isolator::new(&Params::default(), &d, 0.0, 0.0, 0.0).unwrap();

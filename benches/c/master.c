@@ -16,6 +16,7 @@
  * Each case instantiates both FMUs, initializes them, then alternates chunks of CHUNK
  * communication steps (isolator, floor, isolator, ...); the figure is the median over the
  * chunks (min in brackets), so a burst of other load on the machine hits both alike.
+ * The ratio of the fastest chunks, "(fast)", is the figure least disturbed by other load.
  * `--only CASE` runs only the isolator in one case (for callgrind / perf profiles). */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -239,7 +240,7 @@ int main(int argc, char **argv) {
     }
 
     printf("ns per communication step (median over interleaved chunks, fastest chunk in brackets)\n");
-    printf("%-30s %18s %18s %7s %12s %9s\n", "case", "isolator", "floor", "ratio", "ns/internal", "RT factor");
+    printf("%-30s %18s %18s %7s %7s %12s %9s\n", "case", "isolator", "floor", "ratio", "(fast)", "ns/internal", "RT factor");
     for (int i = 0; i < ncases; i++) {
         const Case *cs = &cases[i];
         long chunk = cs->steps / 50 > 0 ? cs->steps / 50 : 1;
@@ -265,7 +266,7 @@ int main(int argc, char **argv) {
         char sa[32], sb[32];
         snprintf(sa, sizeof sa, "%.1f (%.1f)", ma, a[0]);
         snprintf(sb, sizeof sb, "%.1f (%.1f)", mb, b[0]);
-        printf("%-30s %18s %18s %7.2f %12.1f %9.1f\n", cs->name, sa, sb, ma / mb, ma / cs->internal, cs->h * 1e9 / ma);
+        printf("%-30s %18s %18s %7.2f %7.2f %12.1f %9.1f\n", cs->name, sa, sb, ma / mb, a[0] / b[0], ma / cs->internal, cs->h * 1e9 / ma);
         fflush(stdout);
     }
     dlclose(iso.lib);
