@@ -13,8 +13,8 @@
  * ends the instance), so in the derivative cases the floor makes a second fmi2SetReal of
  * the same shape (two value references, two values) in its place.
  *
- * Each case instantiates both FMUs, initializes them, then alternates chunks of CHUNK
- * communication steps (isolator, floor, isolator, ...); the figure is the median over the
+ * Each case instantiates both FMUs, initializes them, then alternates chunks of 2000
+ * internal steps (isolator, floor, isolator, ...); the figure is the median over the
  * chunks (min in brackets), so a burst of other load on the machine hits both alike.
  * The ratio of the fastest chunks, "(fast)", is the figure least disturbed by other load.
  * `--only CASE` runs only the isolator in one case (for callgrind / perf profiles). */
@@ -243,8 +243,9 @@ int main(int argc, char **argv) {
     printf("%-30s %18s %18s %7s %7s %12s %9s\n", "case", "isolator", "floor", "ratio", "(fast)", "ns/internal", "RT factor");
     for (int i = 0; i < ncases; i++) {
         const Case *cs = &cases[i];
-        long chunk = cs->steps / 50 > 0 ? cs->steps / 50 : 1;
-        if (chunk > 20000) chunk = 20000;
+        /* chunks of 2000 internal steps (~0.3 ms): shorter than a scheduler time slice, so
+         * most chunks run undisturbed by other load on the machine */
+        long chunk = 2000 / cs->internal;
         int chunks = (int)(cs->steps / chunk);
         if (chunks > MAX_CHUNKS) chunks = MAX_CHUNKS;
         static double a[MAX_CHUNKS], b[MAX_CHUNKS];
