@@ -10,7 +10,9 @@
 //! first interval) and the ratio of the slowest interval to the first.
 //! Part 2: 1000 instances alive at once (instantiated, initialized, 100 steps each): RSS
 //! delta / 1000 = memory per instance, next to Isolator::state_bytes and the serialized
-//! FMU-state size.
+//! FMU-state size, and the live heap bytes per instance split into the FMI side (made by
+//! fmi2Instantiate) and the stepper (made by fmi2ExitInitializationMode), counted by a
+//! wrapping global allocator.
 
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::instance::Instance;
@@ -18,8 +20,46 @@ use fractional_isolator::fmi::types::*;
 use fractional_isolator::fmi::vars::{Var, GUID};
 use libc::{c_char, c_void};
 use std::ffi::CString;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 use std::time::Instant;
+
+/// Live heap bytes (requested sizes) and blocks: counted by a wrapper around the system
+/// allocator, so part 2 can split an instance's heap into the FMI side (fmi2Instantiate)
+/// and the stepper (fmi2ExitInitializationMode creates the Isolator).
+struct Live;
+static LIVE_BYTES: AtomicUsize = AtomicUsize::new(0);
+static LIVE_BLOCKS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the counters are atomics.
+unsafe impl GlobalAlloc for Live {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        LIVE_BYTES.fetch_add(l.size(), Relaxed);
+        LIVE_BLOCKS.fetch_add(1, Relaxed);
+        // SAFETY: the caller's contract, passed on.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        LIVE_BYTES.fetch_sub(l.size(), Relaxed);
+        LIVE_BLOCKS.fetch_sub(1, Relaxed);
+        // SAFETY: as above.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        LIVE_BYTES.fetch_add(new, Relaxed);
+        LIVE_BYTES.fetch_sub(l.size(), Relaxed);
+        // SAFETY: as above.
+        unsafe { System.realloc(p, l, new) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Live = Live;
+
+fn live() -> (usize, usize) {
+    (LIVE_BYTES.load(Relaxed), LIVE_BLOCKS.load(Relaxed))
+}
 
 fn rss_kib() -> u64 {
     let s = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
@@ -160,9 +200,16 @@ fn main() {
     println!("== part 2: {n_inst} instances alive at once (each initialized and stepped 100 times)");
     let rss_a = rss_kib();
     let mut all = Vec::with_capacity(n_inst);
-    for i in 0..n_inst {
-        let c = instantiate(&cb, &format!("i{i}"));
+    let names: Vec<String> = (0..n_inst).map(|i| format!("i{i}")).collect();
+    let (mut fmi_bytes, mut fmi_blocks, mut iso_bytes, mut iso_blocks) = (0, 0, 0, 0);
+    for (i, name) in names.iter().enumerate() {
+        let l0 = live();
+        let c = instantiate(&cb, name);
+        let l1 = live();
         init(c, 0.06);
+        let l2 = live();
+        (fmi_bytes, fmi_blocks) = (fmi_bytes + l1.0 - l0.0, fmi_blocks + l1.1 - l0.1);
+        (iso_bytes, iso_blocks) = (iso_bytes + l2.0 - l1.0, iso_blocks + l2.1 - l1.1);
         for k in 0..100 {
             let x = 1e-4 * (i as f64 + 1.0) * (k as f64 * 1e-3).sin();
             unsafe {
@@ -187,6 +234,13 @@ fn main() {
         "RSS {rss_a} KiB -> {rss_b} KiB with {n_inst} instances: {:.0} bytes per instance (RSS delta / {n_inst}); Isolator::state_bytes = {sb} (stop time 0.06 s), {state_bytes} for the long run's instance; std::mem::size_of::<Instance>() = {}; serialized FMU state {ser} bytes",
         per,
         std::mem::size_of::<Instance>()
+    );
+    println!(
+        "heap per instance (requested bytes, live): FMI side (fmi2Instantiate: Instance box, logger) {} bytes in {} blocks; stepper (fmi2ExitInitializationMode: Isolator tables and history) {} bytes in {} blocks",
+        fmi_bytes / n_inst,
+        fmi_blocks / n_inst,
+        iso_bytes / n_inst,
+        iso_blocks / n_inst
     );
     for c in all {
         unsafe { fmi2FreeInstance(c) };
