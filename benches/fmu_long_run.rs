@@ -123,6 +123,9 @@ fn internal_steps(c: fmi2Component) -> u64 {
     unsafe { &*(c as *const Instance) }.model.isolator.as_ref().map_or(0, |i| i.internal_steps())
 }
 
+// SAFETY (every unsafe block below): the C API is called as FMI 2.0 prescribes (live
+// components, arrays of the given lengths, NUL-terminated strings); the `Instance` casts
+// read a component this process created and still owns.
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let total: u64 = if quick { 1_000_000 } else { 10_000_000 };

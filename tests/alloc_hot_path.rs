@@ -106,6 +106,7 @@ fn run(case: &Case) -> Tally {
         let h = case.h[k % case.h.len()];
         let x = [2e-4 * (w * t).sin(), -1e-4 * (w * t).cos()];
         let dx = [2e-4 * w * (w * t).cos(), 1e-4 * w * (w * t).sin()];
+        // SAFETY (the four calls): f.c is a live instance; every array holds n elements
         let calls: [(usize, u64); 4] = [
             (0, counted(|| assert_eq!(unsafe { fmi2SetReal(f.c, ins.as_ptr(), 2, x.as_ptr()) }, fmi2OK)).1),
             (1, if case.derivatives {
