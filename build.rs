@@ -30,18 +30,19 @@ const NEEDED: &[(&str, &str, &str, &str, &str)] = &[
     ("alpha2", "Alpha2", "Real", "parameter", "fixed"),
     ("max_step", "MaxStep", "Real", "parameter", "fixed"),
     ("horizon", "Horizon", "Real", "parameter", "fixed"),
-    ("memory", "Memory", "Enumeration", "parameter", "fixed"),
+    ("memory", "Memory", "Integer", "parameter", "fixed"),
+    ("input_extrapolation", "InputExtrapolation", "Integer", "parameter", "fixed"),
 ];
 
 /// Capabilities the implementation relies on (attribute, required value).
 const CAPABILITIES: &[(&str, &str)] = &[
     ("canHandleVariableCommunicationStepSize", "true"),
     ("canInterpolateInputs", "true"),
-    ("maxOutputDerivativeOrder", "0"),
+    ("maxOutputDerivativeOrder", "2"),
     ("canGetAndSetFMUstate", "true"),
     ("canSerializeFMUstate", "true"),
     ("canBeInstantiatedOnlyOncePerProcess", "false"),
-    ("providesDirectionalDerivative", "false"),
+    ("providesDirectionalDerivative", "true"),
     ("canRunAsynchronuously", "false"),
 ];
 

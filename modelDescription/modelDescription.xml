@@ -16,13 +16,13 @@
     needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true"
     canInterpolateInputs="true"
-    maxOutputDerivativeOrder="0"
+    maxOutputDerivativeOrder="2"
     canRunAsynchronuously="false"
     canBeInstantiatedOnlyOncePerProcess="false"
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
 
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
@@ -33,15 +33,6 @@
     <Unit name="s"><BaseUnit s="1"/></Unit>
     <Unit name="1"><BaseUnit/></Unit>
   </UnitDefinitions>
-
-  <TypeDefinitions>
-    <SimpleType name="Memory" description="History treatment of the fractional derivatives">
-      <Enumeration>
-        <Item name="compressed" value="1" description="fast: compressed memory, O(log n) work per step"/>
-        <Item name="full" value="2" description="same scheme with the whole history, O(n) work per step"/>
-      </Enumeration>
-    </SimpleType>
-  </TypeDefinitions>
 
   <LogCategories>
     <Category name="logEvents" description="Life-cycle events: instantiation, initialization, reset, FMU state operations"/>
@@ -126,8 +117,13 @@
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="memory" valueReference="30" causality="parameter" variability="fixed" initial="exact"
-      description="History treatment: 1 = compressed (fast), 2 = full memory (reference, O(n) per step)">
-      <Enumeration declaredType="Memory" start="1"/>
+      description="History treatment: 1 = compressed (fast, O(1) work per step), 2 = full memory (reference, O(n) work per step)">
+      <Integer start="1" min="1" max="2"/>
+    </ScalarVariable>
+    <!-- index 16 -->
+    <ScalarVariable name="input_extrapolation" valueReference="40" causality="parameter" variability="fixed" initial="exact"
+      description="Inputs over a step for which the master gave no input derivative: 0 = held at the value of the communication point, 1 = extrapolated linearly through the samples of the last two communication points (for zero-order-hold masters; see the README, In the loop)">
+      <Integer start="1" min="0" max="1"/>
     </ScalarVariable>
   </ModelVariables>
 

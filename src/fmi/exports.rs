@@ -247,15 +247,16 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
-    _unknown: *const fmi2ValueReference,
-    _nu: size_t,
-    _known: *const fmi2ValueReference,
-    _nk: size_t,
-    _dv_known: *const fmi2Real,
-    _dv_unknown: *mut fmi2Real,
+    unknown: *const fmi2ValueReference,
+    nu: size_t,
+    known: *const fmi2ValueReference,
+    nk: size_t,
+    dv_known: *const fmi2Real,
+    dv_unknown: *mut fmi2Real,
 ) -> fmi2Status {
-    call(c, Func::GetDirectionalDerivative, |_| {
-        Err(FmiError::arg("directional derivatives are not provided (providesDirectionalDerivative = false)"))
+    call(c, Func::GetDirectionalDerivative, |i| {
+        i.model.directional_derivative(slice(unknown, nu, "vUnknown_ref")?, slice(known, nk, "vKnown_ref")?, slice(dv_known, nk, "dvKnown")?, slice_mut(dv_unknown, nu, "dvUnknown")?)?;
+        Ok(fmi2OK)
     })
 }
 

@@ -42,12 +42,21 @@ pub struct Model {
     pub horizon: f64,
     /// 1 = compressed, 2 = full
     pub memory: i32,
+    /// 0 = inputs without a derivative from the master are held over a step, 1 = extrapolated
+    /// linearly through the last two communication points (`input_extrapolation`)
+    pub extrapolation: i32,
     /// the inputs x1, x2 at the current time: as set by the master, or, when the master has
     /// not set them since the last step, continued along their derivatives to the current time
     pub x: [f64; 2],
     /// input derivatives (order 1) set by fmi2SetRealInputDerivatives; they apply until they
     /// are set again (or fmi2Reset)
     pub dx: [f64; 2],
+    /// whether the master has set the derivative of input i (fmi2SetRealInputDerivatives)
+    /// since the instantiation or the last fmi2Reset: such an input is never extrapolated
+    pub dx_set: [bool; 2],
+    /// the communication point of the last fmi2DoStep and the inputs at it (the samples the
+    /// extrapolation draws its line through); None before the first step
+    pub last_sample: Option<(f64, [f64; 2])>,
     pub start_time: f64,
     pub stop_time: Option<f64>,
     pub tolerance: Option<f64>,
@@ -78,8 +87,11 @@ impl Default for Model {
             max_step: start_real(Var::MaxStep),
             horizon: start_real(Var::Horizon),
             memory: Var::Memory.info().start_integer(),
+            extrapolation: Var::InputExtrapolation.info().start_integer(),
             x: [start_real(Var::X1), start_real(Var::X2)],
             dx: [0.0; 2],
+            dx_set: [false; 2],
+            last_sample: None,
             start_time: vars::DEFAULT_START_TIME.unwrap_or(0.0),
             stop_time: None,
             tolerance: None,
@@ -119,6 +131,73 @@ impl Model {
         }
     }
 
+    /// d(F1, F2, y)/d(x1, x2) at the current time, history fixed: what a change of the
+    /// inputs set now does to the outputs reported now (rows F1, F2, y; columns x1, x2).
+    /// Before the isolator exists it is the static equilibrium's (`y = (k1 x1 + k2 x2)/(k1 +
+    /// k2)`, `Fi = ki (y - xi)`).
+    pub fn feedthrough(&self) -> [[f64; 2]; 3] {
+        match &self.isolator {
+            Some(iso) => {
+                // the outputs are affine in the inputs (`Isolator::outputs_with`): a difference
+                // over a unit change is the derivative up to rounding
+                let o = iso.outputs_with(self.x);
+                let mut j = [[0.0; 2]; 3];
+                for c in 0..2 {
+                    let mut x = self.x;
+                    x[c] += 1.0;
+                    let d = iso.outputs_with(x);
+                    j[0][c] = d.f1 - o.f1;
+                    j[1][c] = d.f2 - o.f2;
+                    j[2][c] = d.y - o.y;
+                }
+                j
+            }
+            None => {
+                let p = &self.params;
+                let w = [p.k1 / (p.k1 + p.k2), p.k2 / (p.k1 + p.k2)];
+                [
+                    [p.k1 * (w[0] - 1.0), p.k1 * w[1]],
+                    [p.k2 * w[0], p.k2 * (w[1] - 1.0)],
+                    w,
+                ]
+            }
+        }
+    }
+
+    /// fmi2GetDirectionalDerivative: `dv_unknown = J dv_known` with J the rows of
+    /// [`Model::feedthrough`] for the unknowns (outputs F1, F2, y) and its columns for the
+    /// knowns (inputs x1, x2). Every reference is checked before anything is written.
+    pub fn directional_derivative(&self, unknown: &[u32], known: &[u32], dv_known: &[f64], dv_unknown: &mut [f64]) -> FmiResult<()> {
+        let rows: Vec<usize> = lookup(unknown, BaseType::Real)?
+            .iter()
+            .map(|i| match i.var {
+                Var::F1 => Ok(0),
+                Var::F2 => Ok(1),
+                Var::Y => Ok(2),
+                _ => Err(FmiError::arg(format!(
+                    "{} is not an output: the unknowns of fmi2GetDirectionalDerivative can be F1, F2, y",
+                    i.name
+                ))),
+            })
+            .collect::<FmiResult<_>>()?;
+        let cols: Vec<usize> = lookup(known, BaseType::Real)?
+            .iter()
+            .map(|i| {
+                input_index(i.var).ok_or_else(|| {
+                    FmiError::arg(format!("{} is not an input: the knowns of fmi2GetDirectionalDerivative can be x1, x2", i.name))
+                })
+            })
+            .collect::<FmiResult<_>>()?;
+        if let Some(v) = dv_known.iter().find(|v| !v.is_finite()) {
+            return Err(FmiError::arg(format!("dvKnown = {v} is not usable: allowed finite values")));
+        }
+        let j = self.feedthrough();
+        for (out, &r) in dv_unknown.iter_mut().zip(&rows) {
+            *out = cols.iter().zip(dv_known).map(|(&c, &d)| j[r][c] * d).sum();
+        }
+        Ok(())
+    }
+
     /// The current value of a Real variable.
     pub fn get_real(&self, v: Var) -> f64 {
         let p = &self.params;
@@ -138,6 +217,7 @@ impl Model {
             Var::MaxStep => self.max_step,
             Var::Horizon => self.horizon,
             Var::Memory => self.memory as f64,
+            Var::InputExtrapolation => self.extrapolation as f64,
         }
     }
 
@@ -157,12 +237,13 @@ impl Model {
         Ok(())
     }
 
-    /// Reads several Integer (Enumeration) variables.
+    /// Reads several Integer variables.
     pub fn get_integers(&self, vrs: &[u32], out: &mut [i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
         for (i, info) in infos.iter().enumerate() {
             out[i] = match info.var {
                 Var::Memory => self.memory,
+                Var::InputExtrapolation => self.extrapolation,
                 v => return Err(FmiError::arg(format!("variable {} is not an Integer", v.info().name))),
             };
         }
@@ -213,22 +294,24 @@ impl Model {
                 Var::Alpha2 => p.alpha2 = v,
                 Var::MaxStep => self.max_step = v,
                 Var::Horizon => self.horizon = v,
-                Var::F1 | Var::F2 | Var::Y | Var::Memory => unreachable!("checked above"),
+                Var::F1 | Var::F2 | Var::Y | Var::Memory | Var::InputExtrapolation => unreachable!("checked above"),
             }
         }
         Ok(())
     }
 
-    /// Sets several Integer (Enumeration) variables (checked first; the range of `memory` is
-    /// validated at fmi2ExitInitializationMode like every parameter).
+    /// Sets several Integer variables (checked first; the ranges of `memory` and
+    /// `input_extrapolation` are validated at fmi2ExitInitializationMode like every parameter).
     pub fn set_integers(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
         for info in &infos {
             self.check_settable(info)?;
         }
         for (info, &v) in infos.iter().zip(values) {
-            if info.var == Var::Memory {
-                self.memory = v;
+            match info.var {
+                Var::Memory => self.memory = v,
+                Var::InputExtrapolation => self.extrapolation = v,
+                _ => unreachable!("lookup returns Integer variables only"),
             }
         }
         Ok(())
@@ -258,6 +341,7 @@ impl Model {
         }
         for (i, v) in idx {
             self.dx[i] = v;
+            self.dx_set[i] = true;
         }
         Ok(())
     }
@@ -330,6 +414,7 @@ impl Model {
     /// instance stays in initialization mode (fix the parameter and call again).
     pub fn exit_initialization(&mut self) -> FmiResult<()> {
         self.params.validate().map_err(|e| FmiError::arg(e.to_string()))?;
+        self.check_extrapolation()?;
         let s = self.settings()?;
         s.validate(&self.params).map_err(|e| FmiError::arg(e.to_string()))?;
         let iso = Isolator::new(&self.params, &s, self.start_time, self.x[0], self.x[1])
@@ -361,11 +446,11 @@ impl Model {
                 )));
             }
         }
+        let input = Input { x: self.x, dx: self.step_slopes(t) };
         let iso = self
             .isolator
             .as_mut()
             .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
-        let input = Input { x: self.x, dx: self.dx };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
@@ -374,11 +459,45 @@ impl Model {
             e => FmiError::internal(format!("the solver failed: {e}")),
         })?;
         let t_end = iso.time();
+        self.last_sample = Some((t, input.x));
         for i in 0..2 {
             self.x[i] = input.x[i] + input.dx[i] * h;
+            if !self.dx_set[i] {
+                // the line of the extrapolation is what the input continues along
+                self.dx[i] = input.dx[i];
+            }
         }
         self.time = t_end;
         Ok(())
+    }
+
+    /// `input_extrapolation` in its range.
+    fn check_extrapolation(&self) -> FmiResult<()> {
+        match self.extrapolation {
+            0 | 1 => Ok(()),
+            v => Err(FmiError::arg(format!(
+                "parameter input_extrapolation = {v} is out of range: allowed 0 (hold) or 1 (linear extrapolation)"
+            ))),
+        }
+    }
+
+    /// The input slopes over the step from the communication point `t`: the master's
+    /// derivative where it gave one; otherwise, with `input_extrapolation = 1`, the slope of
+    /// the line through the inputs at the last communication point and now (the first step
+    /// and a repeated communication point hold the input); with 0, the input is held.
+    fn step_slopes(&self, t: f64) -> [f64; 2] {
+        let mut d = self.dx;
+        for i in 0..2 {
+            if self.dx_set[i] {
+                continue;
+            }
+            d[i] = match (self.extrapolation, self.last_sample) {
+                (1, Some((tp, xp))) if t - tp > time_tol(t) => (self.x[i] - xp[i]) / (t - tp),
+                (1, _) => 0.0,
+                _ => self.dx[i],
+            };
+        }
+        d
     }
 
     /// Checks a restored state (from bytes) for values a live instance can hold.
