@@ -500,7 +500,13 @@ impl Model {
         d
     }
 
-    /// Checks a restored state (from bytes) for values a live instance can hold.
+    /// Checks a restored state (from bytes) for values a live instance can hold: every
+    /// number finite, times ordered, the Integer parameters in range, and, once the isolator
+    /// exists, everything the FMI layer keeps beside it derived again and compared with what
+    /// the isolator holds (parameters, solver settings, time), so that an edited state can
+    /// neither report values the solver does not use nor drive the solver with settings the
+    /// instance never validated. The isolator's own state is rebuilt from its parameters and
+    /// settings and checked by the stepper when it is decoded.
     pub fn check_restored(&self) -> Result<(), String> {
         match self.state {
             State::StartAndEnd | State::Fatal | State::StepInProgress => {
@@ -518,18 +524,70 @@ impl Model {
             }
             State::Error => {}
         }
-        let finite = self.x.iter().chain(&self.dx).all(|v| v.is_finite())
-            && self.time.is_finite()
-            && self.start_time.is_finite()
-            && self.stop_time.map_or(true, f64::is_finite);
-        if !finite {
-            return Err("non-finite inputs or times".into());
+        let p = &self.params;
+        let reals = [
+            ("x1", self.x[0]),
+            ("x2", self.x[1]),
+            ("der(x1)", self.dx[0]),
+            ("der(x2)", self.dx[1]),
+            ("time", self.time),
+            ("start time", self.start_time),
+            ("stop time", self.stop_time.unwrap_or(0.0)),
+            ("tolerance", self.tolerance.unwrap_or(1.0)),
+            ("m", p.m),
+            ("k1", p.k1),
+            ("k2", p.k2),
+            ("c1", p.c1),
+            ("c2", p.c2),
+            ("alpha1", p.alpha1),
+            ("alpha2", p.alpha2),
+            ("max_step", self.max_step),
+            ("horizon", self.horizon),
+        ];
+        if let Some((name, v)) = reals.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("{name} = {v} is not finite"));
+        }
+        if self.stop_time.is_some_and(|t| t < self.start_time) {
+            return Err(format!("stop time {:e} is before the start time {:e}", self.stop_time.unwrap_or(0.0), self.start_time));
+        }
+        if self.tolerance.is_some_and(|t| t <= 0.0) {
+            return Err("tolerance <= 0".into());
+        }
+        if self.time < self.start_time - time_tol(self.start_time) {
+            return Err(format!("time {:e} is before the start time {:e}", self.time, self.start_time));
+        }
+        if let Some((t, x)) = self.last_sample {
+            if !(t.is_finite() && x.iter().all(|v| v.is_finite())) {
+                return Err("the last input sample is not finite".into());
+            }
+            if t < self.start_time - time_tol(self.start_time) || t >= self.time {
+                return Err(format!("the last input sample at t = {t:e} is not between the start time and the time {:e}", self.time));
+            }
         }
         if let Some(iso) = &self.isolator {
+            p.validate().map_err(|e| e.to_string())?;
+            if self.memory != 1 && self.memory != 2 {
+                return Err(format!("memory = {} is out of range", self.memory));
+            }
+            self.check_extrapolation().map_err(|e| e.msg)?;
+            if iso.params() != p {
+                return Err("the parameters of the FMU do not match the parameters of the solver".into());
+            }
+            let s = self.settings().map_err(|e| e.msg)?;
+            s.validate(p).map_err(|e| e.to_string())?;
+            if *iso.settings() != s {
+                return Err(format!(
+                    "the solver settings {:?} do not match the settings derived from max_step, horizon, memory and the stop time ({s:?})",
+                    iso.settings()
+                ));
+            }
             if iso.time() != self.time {
                 return Err("time of the isolator does not match the time of the state".into());
             }
-            iso.params().validate().map_err(|e| e.to_string())?;
+            let o = iso.outputs_with(self.x);
+            if !(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite()) {
+                return Err("the outputs of the restored state are not finite".into());
+            }
         }
         Ok(())
     }
