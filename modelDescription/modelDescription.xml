@@ -122,8 +122,8 @@
     </ScalarVariable>
     <!-- index 16 -->
     <ScalarVariable name="input_extrapolation" valueReference="40" causality="parameter" variability="fixed" initial="exact"
-      description="Inputs over a step for which the master gave no input derivative: 0 = held at the value of the communication point, 1 = extrapolated linearly through the samples of the last two communication points (for zero-order-hold masters; see the README, In the loop)">
-      <Integer start="1" min="0" max="1"/>
+      description="Inputs over a step for which the master gave no input derivative: 0 = held at the value of the communication point, 1 = extrapolated linearly through the samples of the last two communication points, 2 = quadratically through the last three (for zero-order-hold masters; see the README, In the loop)">
+      <Integer start="1" min="0" max="2"/>
     </ScalarVariable>
   </ModelVariables>
 

@@ -88,9 +88,9 @@ fn unedited_state_is_accepted_and_resumes_identically() {
 fn every_edited_field_of_the_fmi_layer_is_rejected() {
     let (f, b) = stepped();
     let m = snapshot::from_bytes(&b).unwrap();
-    assert!(m.isolator.is_some() && m.last_sample.is_some());
+    assert!(m.isolator.is_some() && m.samples[1].is_some());
     type Edit = (&'static str, &'static str, fn(&mut Model));
-    let edits: [Edit; 26] = [
+    let edits: [Edit; 29] = [
         ("k1 = 1", "parameters of the FMU do not match", |m| m.params.k1 = 1.0),
         ("k2 * 2", "parameters of the FMU do not match", |m| m.params.k2 *= 2.0),
         ("c1 = 0", "parameters of the FMU do not match", |m| m.params.c1 = 0.0),
@@ -105,7 +105,7 @@ fn every_edited_field_of_the_fmi_layer_is_rejected() {
         ("horizon", "solver settings", |m| m.horizon = 10.0),
         ("memory = 2", "solver settings", |m| m.memory = 2),
         ("memory = 7", "memory = 7 is out of range", |m| m.memory = 7),
-        ("input_extrapolation = 5", "input_extrapolation = 5 is out of range", |m| m.extrapolation = 5),
+        ("input_extrapolation = 3", "input_extrapolation = 3 is out of range", |m| m.extrapolation = 3),
         ("stop time", "solver settings", |m| m.stop_time = Some(1000.0)),
         ("stop time before start", "before the start time", |m| m.stop_time = Some(-1.0)),
         ("start time", "time", |m| m.start_time = 1.0),
@@ -113,8 +113,11 @@ fn every_edited_field_of_the_fmi_layer_is_rejected() {
         ("x1 = NaN", "x1 = NaN is not finite", |m| m.x[0] = f64::NAN),
         ("der(x2) = inf", "der(x2) = inf is not finite", |m| m.dx[1] = f64::INFINITY),
         ("tolerance < 0", "tolerance", |m| m.tolerance = Some(-1.0)),
-        ("last sample in the future", "last input sample", |m| m.last_sample = Some((1.0, [0.0; 2]))),
-        ("last sample NaN", "last input sample is not finite", |m| m.last_sample = Some((0.0, [f64::NAN, 0.0]))),
+        ("last sample in the future", "input sample at t = 1e0", |m| m.samples[0] = Some((1.0, [0.0; 2]))),
+        ("samples out of order", "is not between", |m| m.samples.swap(0, 1)),
+        ("sample NaN", "input sample is not finite", |m| m.samples[1] = Some((0.0, [f64::NAN, 0.0]))),
+        ("der(x1, 2) = NaN", "der(x1, 2) = NaN is not finite", |m| m.ddx[0] = f64::NAN),
+        ("input_extrapolation = -1", "input_extrapolation = -1 is out of range", |m| m.extrapolation = -1),
         ("state StartAndEnd", "cannot be restored", |m| m.state = State::StartAndEnd),
         ("isolator before initialization", "isolator present before initialization", |m| m.state = State::Instantiated),
     ];

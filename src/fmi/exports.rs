@@ -277,13 +277,14 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _n: size_t,
-    _order: *const fmi2Integer,
-    _v: *mut fmi2Real,
+    vr: *const fmi2ValueReference,
+    n: size_t,
+    order: *const fmi2Integer,
+    v: *mut fmi2Real,
 ) -> fmi2Status {
-    call(c, Func::GetRealOutputDerivatives, |_| {
-        Err(FmiError::arg("output derivatives are not provided (maxOutputDerivativeOrder = 0)"))
+    call(c, Func::GetRealOutputDerivatives, |i| {
+        i.model.output_derivatives(slice(vr, n, "vr")?, slice(order, n, "order")?, slice_mut(v, n, "value")?)?;
+        Ok(fmi2OK)
     })
 }
 

@@ -42,8 +42,9 @@ pub struct Model {
     pub horizon: f64,
     /// 1 = compressed, 2 = full
     pub memory: i32,
-    /// 0 = inputs without a derivative from the master are held over a step, 1 = extrapolated
-    /// linearly through the last two communication points (`input_extrapolation`)
+    /// inputs without a derivative from the master over a step: 0 = held, 1 = extrapolated
+    /// linearly through the last two communication points, 2 = quadratically through the
+    /// last three (`input_extrapolation`)
     pub extrapolation: i32,
     /// the inputs x1, x2 at the current time: as set by the master, or, when the master has
     /// not set them since the last step, continued along their derivatives to the current time
@@ -51,12 +52,16 @@ pub struct Model {
     /// input derivatives (order 1) set by fmi2SetRealInputDerivatives; they apply until they
     /// are set again (or fmi2Reset)
     pub dx: [f64; 2],
-    /// whether the master has set the derivative of input i (fmi2SetRealInputDerivatives)
+    /// second derivatives of the inputs over the step (from the quadratic extrapolation;
+    /// zero for inputs whose derivative the master sets)
+    pub ddx: [f64; 2],
+    /// whether the master has set a derivative of input i (fmi2SetRealInputDerivatives)
     /// since the instantiation or the last fmi2Reset: such an input is never extrapolated
     pub dx_set: [bool; 2],
-    /// the communication point of the last fmi2DoStep and the inputs at it (the samples the
-    /// extrapolation draws its line through); None before the first step
-    pub last_sample: Option<(f64, [f64; 2])>,
+    /// the communication points of the last two fmi2DoStep calls and the inputs at them,
+    /// most recent first (the samples the extrapolation draws its polynomial through); None
+    /// before the first (second) step
+    pub samples: [Option<(f64, [f64; 2])>; 2],
     pub start_time: f64,
     pub stop_time: Option<f64>,
     pub tolerance: Option<f64>,
@@ -90,8 +95,9 @@ impl Default for Model {
             extrapolation: Var::InputExtrapolation.info().start_integer(),
             x: [start_real(Var::X1), start_real(Var::X2)],
             dx: [0.0; 2],
+            ddx: [0.0; 2],
             dx_set: [false; 2],
-            last_sample: None,
+            samples: [None; 2],
             start_time: vars::DEFAULT_START_TIME.unwrap_or(0.0),
             stop_time: None,
             tolerance: None,
@@ -137,21 +143,7 @@ impl Model {
     /// k2)`, `Fi = ki (y - xi)`).
     pub fn feedthrough(&self) -> [[f64; 2]; 3] {
         match &self.isolator {
-            Some(iso) => {
-                // the outputs are affine in the inputs (`Isolator::outputs_with`): a difference
-                // over a unit change is the derivative up to rounding
-                let o = iso.outputs_with(self.x);
-                let mut j = [[0.0; 2]; 3];
-                for c in 0..2 {
-                    let mut x = self.x;
-                    x[c] += 1.0;
-                    let d = iso.outputs_with(x);
-                    j[0][c] = d.f1 - o.f1;
-                    j[1][c] = d.f2 - o.f2;
-                    j[2][c] = d.y - o.y;
-                }
-                j
-            }
+            Some(iso) => iso.feedthrough(),
             None => {
                 let p = &self.params;
                 let w = [p.k1 / (p.k1 + p.k2), p.k2 / (p.k1 + p.k2)];
@@ -194,6 +186,48 @@ impl Model {
         let j = self.feedthrough();
         for (out, &r) in dv_unknown.iter_mut().zip(&rows) {
             *out = cols.iter().zip(dv_known).map(|(&c, &d)| j[r][c] * d).sum();
+        }
+        Ok(())
+    }
+
+    /// fmi2GetRealOutputDerivatives: `d^k/dt^k` of the outputs F1, F2, y at the current
+    /// time, k = 1 or 2 (maxOutputDerivativeOrder = 2), with the inputs as set now
+    /// ([`Isolator::output_derivatives_with`]). Every reference and order is checked before
+    /// anything is written.
+    pub fn output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> FmiResult<()> {
+        let infos = lookup(vrs, BaseType::Real)?;
+        let mut picks = Vec::with_capacity(infos.len());
+        for (info, &o) in infos.iter().zip(orders) {
+            let r = match info.var {
+                Var::F1 => 0,
+                Var::F2 => 1,
+                Var::Y => 2,
+                _ => {
+                    return Err(FmiError::arg(format!(
+                        "{} is not an output: output derivatives exist for F1, F2, y",
+                        info.name
+                    )))
+                }
+            };
+            if !(o == 1 || o == 2) {
+                return Err(FmiError::arg(format!(
+                    "derivative order {o} of {} is not provided: allowed 1 or 2 (maxOutputDerivativeOrder = 2)",
+                    info.name
+                )));
+            }
+            picks.push((r, o as usize - 1));
+        }
+        let iso = self
+            .isolator
+            .as_ref()
+            .ok_or_else(|| FmiError::arg("no output derivatives before fmi2ExitInitializationMode"))?;
+        let d = iso.output_derivatives_with(self.x);
+        for (v, (r, k)) in out.iter_mut().zip(picks) {
+            *v = match r {
+                0 => d[k].f1,
+                1 => d[k].f2,
+                _ => d[k].y,
+            };
         }
         Ok(())
     }
@@ -341,6 +375,7 @@ impl Model {
         }
         for (i, v) in idx {
             self.dx[i] = v;
+            self.ddx[i] = 0.0;
             self.dx_set[i] = true;
         }
         Ok(())
@@ -446,7 +481,8 @@ impl Model {
                 )));
             }
         }
-        let input = Input { x: self.x, dx: self.step_slopes(t) };
+        let (dx, ddx) = self.step_derivatives(t);
+        let input = Input { x: self.x, dx, ddx };
         let iso = self
             .isolator
             .as_mut()
@@ -459,13 +495,13 @@ impl Model {
             e => FmiError::internal(format!("the solver failed: {e}")),
         })?;
         let t_end = iso.time();
-        self.last_sample = Some((t, input.x));
+        self.samples = [Some((t, input.x)), self.samples[0]];
         for i in 0..2 {
-            self.x[i] = input.x[i] + input.dx[i] * h;
-            if !self.dx_set[i] {
-                // the line of the extrapolation is what the input continues along
-                self.dx[i] = input.dx[i];
-            }
+            // the input continues along its Taylor polynomial (the master's derivatives or
+            // the extrapolation's) until it is set again
+            self.x[i] = input.x[i] + input.dx[i] * h + input.ddx[i] * h * h / 2.0;
+            self.dx[i] = input.dx[i] + input.ddx[i] * h;
+            self.ddx[i] = input.ddx[i];
         }
         self.time = t_end;
         Ok(())
@@ -474,30 +510,45 @@ impl Model {
     /// `input_extrapolation` in its range.
     fn check_extrapolation(&self) -> FmiResult<()> {
         match self.extrapolation {
-            0 | 1 => Ok(()),
+            0..=2 => Ok(()),
             v => Err(FmiError::arg(format!(
-                "parameter input_extrapolation = {v} is out of range: allowed 0 (hold) or 1 (linear extrapolation)"
+                "parameter input_extrapolation = {v} is out of range: allowed 0 (hold), 1 (linear) or 2 (quadratic extrapolation)"
             ))),
         }
     }
 
-    /// The input slopes over the step from the communication point `t`: the master's
-    /// derivative where it gave one; otherwise, with `input_extrapolation = 1`, the slope of
-    /// the line through the inputs at the last communication point and now (the first step
-    /// and a repeated communication point hold the input); with 0, the input is held.
-    fn step_slopes(&self, t: f64) -> [f64; 2] {
-        let mut d = self.dx;
+    /// The first and second derivatives of the inputs over the step from the communication
+    /// point `t`: the master's where it set them (fmi2SetRealInputDerivatives); otherwise,
+    /// with `input_extrapolation` = 1 or 2, those of the polynomial through the inputs now
+    /// and at the last one or two communication points (fewer at the start: the first step
+    /// holds the input, the second is linear); with 0, the input is held.
+    fn step_derivatives(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        let (mut d, mut dd) = (self.dx, self.ddx);
         for i in 0..2 {
             if self.dx_set[i] {
                 continue;
             }
-            d[i] = match (self.extrapolation, self.last_sample) {
-                (1, Some((tp, xp))) if t - tp > time_tol(t) => (self.x[i] - xp[i]) / (t - tp),
-                (1, _) => 0.0,
-                _ => self.dx[i],
-            };
+            let x0 = self.x[i];
+            let (mut d1, mut d2) = (0.0, 0.0);
+            if self.extrapolation >= 1 {
+                if let Some((t1, x1)) = self.samples[0].filter(|s| t - s.0 > time_tol(t)) {
+                    // divided differences of (t, x0), (t1, x1), (t2, x2)
+                    let f01 = (x0 - x1[i]) / (t - t1);
+                    d1 = f01;
+                    if self.extrapolation == 2 {
+                        if let Some((t2, x2)) = self.samples[1].filter(|s| t1 - s.0 > time_tol(t1)) {
+                            let f12 = (x1[i] - x2[i]) / (t1 - t2);
+                            let f012 = (f01 - f12) / (t - t2);
+                            d1 = f01 + f012 * (t - t1);
+                            d2 = 2.0 * f012;
+                        }
+                    }
+                }
+            }
+            d[i] = d1;
+            dd[i] = d2;
         }
-        d
+        (d, dd)
     }
 
     /// Checks a restored state (from bytes) for values a live instance can hold: every
@@ -530,6 +581,8 @@ impl Model {
             ("x2", self.x[1]),
             ("der(x1)", self.dx[0]),
             ("der(x2)", self.dx[1]),
+            ("der(x1, 2)", self.ddx[0]),
+            ("der(x2, 2)", self.ddx[1]),
             ("time", self.time),
             ("start time", self.start_time),
             ("stop time", self.stop_time.unwrap_or(0.0)),
@@ -556,13 +609,18 @@ impl Model {
         if self.time < self.start_time - time_tol(self.start_time) {
             return Err(format!("time {:e} is before the start time {:e}", self.time, self.start_time));
         }
-        if let Some((t, x)) = self.last_sample {
+        let mut later = self.time;
+        for (t, x) in self.samples.iter().flatten() {
             if !(t.is_finite() && x.iter().all(|v| v.is_finite())) {
-                return Err("the last input sample is not finite".into());
+                return Err("an input sample is not finite".into());
             }
-            if t < self.start_time - time_tol(self.start_time) || t >= self.time {
-                return Err(format!("the last input sample at t = {t:e} is not between the start time and the time {:e}", self.time));
+            if *t < self.start_time - time_tol(self.start_time) || *t >= later {
+                return Err(format!("the input sample at t = {t:e} is not between the start time and the time {later:e} after it"));
             }
+            later = *t;
+        }
+        if self.samples[0].is_none() && self.samples[1].is_some() {
+            return Err("an older input sample without the last one".into());
         }
         if let Some(iso) = &self.isolator {
             p.validate().map_err(|e| e.to_string())?;
