@@ -57,6 +57,8 @@ BUSHING = dict(m=0.44, k1=2.4e6, k2=1.6e6, c1=2.4e5, c2=1.6e5, alpha1=0.15, alph
 T_END = 3.0
 MASTERS = ["zoh_late", "zoh", "derivatives", "output_derivatives", "implicit"]
 STEPS = [1e-3, 5e-4, 2e-4, 1e-4, 5e-5]
+# order of the force polynomial the "output_derivatives" master gives the bodies
+OUTPUT_ORDER = 1
 
 
 def road(t, car=CAR):
@@ -263,7 +265,7 @@ def run_master(fmu_path, master, H, t_end=T_END, extrapolation=None, unzipdir=No
                 z = bodies.step(z, n, F)
             else:
                 d1 = fmu.getRealOutputDerivatives(Fs, [1, 1])
-                d2 = fmu.getRealOutputDerivatives(Fs, [2, 2])
+                d2 = fmu.getRealOutputDerivatives(Fs, [2, 2]) if OUTPUT_ORDER == 2 else (0.0, 0.0)
                 z = bodies.step(z, n, F, d1, d2)
             fmu.doStep(t, H)
             do_steps += 1
@@ -299,7 +301,7 @@ def run_master(fmu_path, master, H, t_end=T_END, extrapolation=None, unzipdir=No
     fmu.terminate()
     fmu.freeInstance()
     return dict(t=t_out, F1=F_out[:, 0], F2=F_out[:, 1], x1=x_out[:, 0], x2=x_out[:, 1],
-                do_steps=do_steps / n_steps, wall=wall, stable=stable)
+                do_steps=do_steps / max(n, 1), wall=wall, stable=stable)
 
 
 def error_vs_reference(run, ref):
@@ -307,8 +309,9 @@ def error_vs_reference(run, ref):
     (inf if the run blew up), and whether the coupling is stable. The run is cut into ten
     windows; in the last four the physical response is the slowly decaying body mode, and
     the coupling is unstable when the co-simulated amplitude of F2 relative to the reference's
-    grows from each of these windows to the next (by more than 0.5 %): the co-simulation then
-    feeds energy into the body mode faster than the bushing's damping takes it out."""
+    grows over these windows (least-squares slope of its logarithm > 0.5 % per window): the
+    co-simulation then feeds energy into the body mode faster than the bushing's damping
+    takes it out."""
     dt = ref["t"][1] - ref["t"][0]
     idx = np.rint(run["t"] / dt).astype(int)
     errs = []
@@ -321,8 +324,8 @@ def error_vs_reference(run, ref):
     n = len(e) // 10
     ratio = [np.max(np.abs(run["F2"][i * n:(i + 1) * n])) / np.max(np.abs(ref["F2"][idx][i * n:(i + 1) * n]))
              for i in range(6, 10)]
-    growing = all(b > 1.005 * a for a, b in zip(ratio, ratio[1:]))
-    return float(np.max(e)), not growing
+    growth = np.polyfit(np.arange(4), np.log(ratio), 1)[0]
+    return float(np.max(e)), bool(growth <= 0.005)
 
 
 def table(fmu_path, steps=STEPS, t_end=T_END, masters=None, ref=None):
