@@ -181,7 +181,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate)
         if s.is_null() {
             *s = new_snapshot(i.model.clone());
         } else {
-            snapshot(*s)?.model = i.model.clone(); // reuse, as FMI 2.0 allows
+            snapshot(*s)?.model.clone_from(&i.model); // reuse, as FMI 2.0 allows (and its buffers)
         }
         Ok(fmi2OK)
     })
@@ -190,8 +190,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate)
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
     call(c, Func::SetFMUstate, |i| {
-        let m = snapshot(s)?.model.clone();
-        i.restore(&m);
+        i.restore(&snapshot(s)?.model);
         Ok(fmi2OK)
     })
 }

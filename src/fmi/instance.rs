@@ -232,8 +232,10 @@ impl Instance {
 
     /// Restores a model part (fmi2SetFMUstate / deserialized bytes).
     pub fn restore(&mut self, m: &Model) {
-        self.model = m.clone();
-        self.logger.event(&format!("fmi2SetFMUstate: state {} at t = {:e} restored", m.state, m.time));
+        self.model.clone_from(m);
+        if self.logger.is_enabled("logEvents") {
+            self.logger.event(&format!("fmi2SetFMUstate: state {} at t = {:e} restored", m.state, m.time));
+        }
     }
 
     /// Serialized bytes of a model part.

@@ -32,7 +32,7 @@ impl FmiError {
 pub type FmiResult<T> = Result<T, FmiError>;
 
 /// The model part of an instance (what fmi2GetFMUstate copies).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Model {
     /// FMI state of the instance
     pub state: State,
@@ -69,6 +69,20 @@ pub struct Model {
     pub time: f64,
     /// None before fmi2ExitInitializationMode
     pub isolator: Option<Isolator>,
+}
+
+impl Clone for Model {
+    fn clone(&self) -> Self {
+        Model { isolator: self.isolator.clone(), ..*self }
+    }
+
+    /// Copies `src` into `self` reusing the isolator's buffers (fmi2GetFMUstate into an
+    /// existing state object, fmi2SetFMUstate): every other field is plain data.
+    fn clone_from(&mut self, src: &Self) {
+        let iso = self.isolator.take();
+        *self = Model { isolator: iso, ..*src };
+        self.isolator.clone_from(&src.isolator);
+    }
 }
 
 fn start_real(v: Var) -> f64 {
@@ -160,32 +174,33 @@ impl Model {
     /// [`Model::feedthrough`] for the unknowns (outputs F1, F2, y) and its columns for the
     /// knowns (inputs x1, x2). Every reference is checked before anything is written.
     pub fn directional_derivative(&self, unknown: &[u32], known: &[u32], dv_known: &[f64], dv_unknown: &mut [f64]) -> FmiResult<()> {
-        let rows: Vec<usize> = lookup(unknown, BaseType::Real)?
-            .iter()
-            .map(|i| match i.var {
-                Var::F1 => Ok(0),
-                Var::F2 => Ok(1),
-                Var::Y => Ok(2),
-                _ => Err(FmiError::arg(format!(
-                    "{} is not an output: the unknowns of fmi2GetDirectionalDerivative can be F1, F2, y",
-                    i.name
-                ))),
-            })
-            .collect::<FmiResult<_>>()?;
-        let cols: Vec<usize> = lookup(known, BaseType::Real)?
-            .iter()
-            .map(|i| {
-                input_index(i.var).ok_or_else(|| {
-                    FmiError::arg(format!("{} is not an input: the knowns of fmi2GetDirectionalDerivative can be x1, x2", i.name))
-                })
-            })
-            .collect::<FmiResult<_>>()?;
+        let row = |v: Var| match v {
+            Var::F1 => Some(0),
+            Var::F2 => Some(1),
+            Var::Y => Some(2),
+            _ => None,
+        };
+        let rows = lookup(unknown, BaseType::Real)?;
+        if let Some(i) = rows.iter().find(|i| row(i.var).is_none()) {
+            return Err(FmiError::arg(format!(
+                "{} is not an output: the unknowns of fmi2GetDirectionalDerivative can be F1, F2, y",
+                i.name
+            )));
+        }
+        let cols = lookup(known, BaseType::Real)?;
+        if let Some(i) = cols.iter().find(|i| input_index(i.var).is_none()) {
+            return Err(FmiError::arg(format!(
+                "{} is not an input: the knowns of fmi2GetDirectionalDerivative can be x1, x2",
+                i.name
+            )));
+        }
         if let Some(v) = dv_known.iter().find(|v| !v.is_finite()) {
             return Err(FmiError::arg(format!("dvKnown = {v} is not usable: allowed finite values")));
         }
         let j = self.feedthrough();
-        for (out, &r) in dv_unknown.iter_mut().zip(&rows) {
-            *out = cols.iter().zip(dv_known).map(|(&c, &d)| j[r][c] * d).sum();
+        for (out, r) in dv_unknown.iter_mut().zip(rows.iter()) {
+            let r = row(r.var).expect("checked above");
+            *out = cols.iter().zip(dv_known).map(|(c, &d)| j[r][input_index(c.var).expect("checked above")] * d).sum();
         }
         Ok(())
     }
@@ -195,37 +210,34 @@ impl Model {
     /// ([`Isolator::output_derivatives_with`]). Every reference and order is checked before
     /// anything is written.
     pub fn output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> FmiResult<()> {
+        let row = |v: Var| match v {
+            Var::F1 => Some(0),
+            Var::F2 => Some(1),
+            Var::Y => Some(2),
+            _ => None,
+        };
         let infos = lookup(vrs, BaseType::Real)?;
-        let mut picks = Vec::with_capacity(infos.len());
         for (info, &o) in infos.iter().zip(orders) {
-            let r = match info.var {
-                Var::F1 => 0,
-                Var::F2 => 1,
-                Var::Y => 2,
-                _ => {
-                    return Err(FmiError::arg(format!(
-                        "{} is not an output: output derivatives exist for F1, F2, y",
-                        info.name
-                    )))
-                }
-            };
+            if row(info.var).is_none() {
+                return Err(FmiError::arg(format!("{} is not an output: output derivatives exist for F1, F2, y", info.name)));
+            }
             if !(o == 1 || o == 2) {
                 return Err(FmiError::arg(format!(
                     "derivative order {o} of {} is not provided: allowed 1 or 2 (maxOutputDerivativeOrder = 2)",
                     info.name
                 )));
             }
-            picks.push((r, o as usize - 1));
         }
         let iso = self
             .isolator
             .as_ref()
             .ok_or_else(|| FmiError::arg("no output derivatives before fmi2ExitInitializationMode"))?;
         let d = iso.output_derivatives_with(self.x);
-        for (v, (r, k)) in out.iter_mut().zip(picks) {
-            *v = match r {
-                0 => d[k].f1,
-                1 => d[k].f2,
+        for ((v, info), &o) in out.iter_mut().zip(infos.iter()).zip(orders) {
+            let k = o as usize - 1;
+            *v = match row(info.var) {
+                Some(0) => d[k].f1,
+                Some(1) => d[k].f2,
                 _ => d[k].y,
             };
         }
@@ -338,7 +350,7 @@ impl Model {
     /// `input_extrapolation` are validated at fmi2ExitInitializationMode like every parameter).
     pub fn set_integers(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
-        for info in &infos {
+        for info in infos.iter() {
             self.check_settable(info)?;
         }
         for (info, &v) in infos.iter().zip(values) {
@@ -354,11 +366,10 @@ impl Model {
     /// fmi2SetRealInputDerivatives: order 1 only, inputs only, finite values.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        let mut idx = Vec::with_capacity(infos.len());
         for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
-            let i = input_index(info.var).ok_or_else(|| {
-                FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name))
-            })?;
+            if input_index(info.var).is_none() {
+                return Err(FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name)));
+            }
             if o != 1 {
                 return Err(FmiError::arg(format!(
                     "derivative order {o} of {} is not supported: allowed order 1 (canInterpolateInputs)",
@@ -371,9 +382,10 @@ impl Model {
                     info.name
                 )));
             }
-            idx.push((i, v));
         }
-        for (i, v) in idx {
+        // all checked: now set (nothing is changed by a rejected call)
+        for (info, &v) in infos.iter().zip(values) {
+            let i = input_index(info.var).expect("checked above");
             self.dx[i] = v;
             self.ddx[i] = 0.0;
             self.dx_set[i] = true;
@@ -657,22 +669,46 @@ pub fn horizon_steps(span: f64, max_step: f64) -> f64 {
     2.0 * (span / max_step).ceil() + 1024.0
 }
 
-/// Looks up value references of one base type; an unknown one is an error naming it.
-pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vec<&'static VarInfo>> {
-    vrs.iter()
-        .map(|&vr| {
-            let v = match base {
-                BaseType::Real => vars::real_var(vr),
-                BaseType::Integer => vars::integer_var(vr),
-            };
-            v.ok_or_else(|| {
-                let known: Vec<String> = vars::VARIABLES
-                    .iter()
-                    .filter(|v| v.base == base)
-                    .map(|v| format!("{} ({})", v.vr, v.name))
-                    .collect();
-                FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", ")))
-            })
-        })
-        .collect()
+fn find(vr: u32, base: BaseType) -> Option<&'static VarInfo> {
+    match base {
+        BaseType::Real => vars::real_var(vr),
+        BaseType::Integer => vars::integer_var(vr),
+    }
+}
+
+/// Value references of one base type, all known (checked by [`lookup`]); iterating gives
+/// their variables without allocating.
+#[derive(Clone, Copy)]
+pub struct Vars<'a> {
+    vrs: &'a [u32],
+    base: BaseType,
+}
+
+impl<'a> Vars<'a> {
+    pub fn iter(&self) -> impl Iterator<Item = &'static VarInfo> + 'a {
+        let base = self.base;
+        self.vrs.iter().map(move |&vr| find(vr, base).expect("checked by lookup"))
+    }
+    pub fn len(&self) -> usize {
+        self.vrs.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.vrs.is_empty()
+    }
+}
+
+/// Looks up value references of one base type; an unknown one is an error naming it (no
+/// allocation unless there is an error).
+pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vars<'_>> {
+    for &vr in vrs {
+        if find(vr, base).is_none() {
+            let known: Vec<String> = vars::VARIABLES
+                .iter()
+                .filter(|v| v.base == base)
+                .map(|v| format!("{} ({})", v.vr, v.name))
+                .collect();
+            return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
+        }
+    }
+    Ok(Vars { vrs, base })
 }
