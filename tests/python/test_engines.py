@@ -52,7 +52,7 @@ def test_libcosim_reads_the_integer_parameters(fmu_path):
     vr = {v.name: v.valueReference for v in read_model_description(fmu_path).modelVariables}
     ex = CosimExecution.from_step_size(step_size=100000)
     i = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu_path, instance_name="bushing"))
-    names = {v.name for v in ex.slave_variables(i)}
+    names = {v.name.decode() if isinstance(v.name, bytes) else v.name for v in ex.slave_variables(i)}
     assert {"memory", "input_extrapolation"} <= names
     ex.integer_initial_value(i, vr["memory"], 2)
     ex.integer_initial_value(i, vr["input_extrapolation"], 0)
