@@ -57,8 +57,16 @@ BUSHING = dict(m=0.44, k1=2.4e6, k2=1.6e6, c1=2.4e5, c2=1.6e5, alpha1=0.15, alph
 T_END = 3.0
 MASTERS = ["zoh_late", "zoh", "derivatives", "output_derivatives", "implicit"]
 STEPS = [1e-3, 5e-4, 2e-4, 1e-4, 5e-5]
-# order of the force polynomial the "output_derivatives" master gives the bodies
+# order of the force polynomial the "output_derivatives" master gives the bodies (1: the
+# second derivative, provided and checked, makes this explicit master less stable)
 OUTPUT_ORDER = 1
+# the rows of the README table: (master or engine, input_extrapolation; None = not set, the
+# FMU's default 1, or irrelevant because the master sends input derivatives)
+DEFAULT_TABLE = [("zoh_late", 0), ("zoh_late", 1), ("zoh_late", 2), ("zoh", 0), ("zoh", 1), ("derivatives", None),
+                 ("output_derivatives", None), ("implicit", None), ("libcosim", 0), ("libcosim", None),
+                 ("ecos", 0), ("ecos", None)]
+FIGURE_MASTERS = [("zoh_late", 0), ("zoh_late", 1), ("zoh", 0), ("derivatives", None), ("output_derivatives", None),
+                  ("implicit", None)]
 
 
 def road(t, car=CAR):
@@ -328,20 +336,23 @@ def error_vs_reference(run, ref):
     return float(np.max(e)), bool(growth <= 0.005)
 
 
-def table(fmu_path, steps=STEPS, t_end=T_END, masters=None, ref=None):
+def table(fmu_path, steps=STEPS, t_end=T_END, masters=None, ref=None, bodies_fmu=None):
     """Rows (master, extrapolation, H, error, stable, doSteps per step, wall time) for the
-    quarter-car table; `masters` is a list of (master, input_extrapolation)."""
+    quarter-car table; `masters` is a list of (master, input_extrapolation), a master being
+    one of MASTERS or an engine of ENGINES (these need `bodies_fmu`)."""
     from fmpy import extract, read_model_description
 
-    masters = masters or [("zoh_late", 0), ("zoh_late", 1), ("zoh", 0), ("zoh", 1), ("derivatives", None),
-                          ("output_derivatives", None), ("implicit", None)]
+    masters = masters or DEFAULT_TABLE
     ref = ref if ref is not None else reference(t_end)
     md = read_model_description(fmu_path)
     unz = extract(fmu_path)
     rows = []
     for m, ex in masters:
         for H in steps:
-            r = run_master(fmu_path, m, H, t_end, extrapolation=ex, unzipdir=unz, md=md)
+            if m in ENGINES:
+                r = ENGINES[m](fmu_path, bodies_fmu, H, t_end, extrapolation=ex)
+            else:
+                r = run_master(fmu_path, m, H, t_end, extrapolation=ex, unzipdir=unz, md=md)
             err, stable = error_vs_reference(r, ref)
             rows.append(dict(master=m, extrapolation=ex, H=H, error=err, stable=stable, do_steps=r["do_steps"],
                              wall=r["wall"], run=r))
@@ -451,6 +462,9 @@ def run_ecos(fmu_path, bodies_path, H, t_end=T_END, extrapolation=None):
     return _engine_result(t, F, x, wall)
 
 
+ENGINES = {"libcosim": run_libcosim, "ecos": run_ecos}
+
+
 def format_table(rows):
     lines = ["| master | input_extrapolation | H [s] | max error / peak force | stable | doSteps per step | wall [s] |",
              "|---|---|---|---|---|---|---|"]
@@ -462,7 +476,7 @@ def format_table(rows):
     return "\n".join(lines)
 
 
-def figure(rows, ref, path, H=5e-4):
+def figure(rows, ref, path, H=1e-4):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -471,7 +485,7 @@ def figure(rows, ref, path, H=5e-4):
     fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     ax[0].plot(ref["t"], ref["F2"], "k-", lw=2.5, label="monolithic reference")
     for r in rows:
-        if r["H"] != H:
+        if r["H"] != H or (r["master"], r["extrapolation"]) not in FIGURE_MASTERS:
             continue
         lab = r["master"] + ("" if r["extrapolation"] is None else f", input_extrapolation={r['extrapolation']}")
         run = r["run"]
@@ -484,6 +498,7 @@ def figure(rows, ref, path, H=5e-4):
     ax[0].set_ylim(-2 * peak, 2 * peak)
     ax[0].set_ylabel("F2 on the body [N]")
     ax[0].set_title(f"Quarter car over a {CAR['bump'] * 1e3:g} mm bump, communication step {H:g} s")
+    ax[0].set_xlim(0, ref["t"][-1])
     ax[0].legend(fontsize=8)
     ax[1].set_ylabel("|F2 - F2_ref| / max |F2_ref|")
     ax[1].set_xlabel("t [s]")
@@ -500,18 +515,24 @@ def main(argv=None):
     ap.add_argument("fmu")
     ap.add_argument("--t-end", type=float, default=T_END)
     ap.add_argument("--steps", type=float, nargs="*", default=STEPS)
-    ap.add_argument("--figure", default=None, help="PNG path of the figure (F2 and its error at H = 5e-4 s)")
+    ap.add_argument("--figure", default=None, help="PNG path of the figure (F2 and its error at H = 1e-4 s)")
     ap.add_argument("--check-reference", action="store_true")
+    ap.add_argument("--no-engines", action="store_true", help="only the fmpy masters (no libcosim, ecos)")
     a = ap.parse_args(argv)
     if a.check_reference:
         c = check_reference(a.t_end)
         print(f"reference: (sigma P, P) = (30, 4 t_end) vs (40, 6 t_end): {c['sigma_P']:.2e}; "
               f"undamped bushing vs DOP853: {c['ode']:.2e}")
-    rows, ref = table(a.fmu, a.steps, a.t_end)
+    import tempfile
+
+    masters = [m for m in DEFAULT_TABLE if not (a.no_engines and m[0] in ENGINES)]
+    with tempfile.TemporaryDirectory() as tmp:
+        bodies = None if a.no_engines else build_bodies_fmu(tmp)
+        rows, ref = table(a.fmu, a.steps, a.t_end, masters=masters, bodies_fmu=bodies)
     print(format_table(rows))
     if a.figure:
         os.makedirs(os.path.dirname(os.path.abspath(a.figure)), exist_ok=True)
-        figure(rows, ref, a.figure, H=5e-4 if 5e-4 in a.steps else a.steps[0])
+        figure(rows, ref, a.figure, H=1e-4 if 1e-4 in a.steps else a.steps[0])
         print(f"figure: {a.figure}")
 
 

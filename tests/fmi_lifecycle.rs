@@ -309,10 +309,11 @@ fn not_provided_functions_return_error_with_reason() {
     let mut x = 0.0;
     let mut s = fmi2OK;
     unsafe {
-        assert_eq!(fmi2GetDirectionalDerivative(f.c, &3, 1, &1, 1, &1.0, &mut x), fmi2Error);
-        assert!(f.logged(&["providesDirectionalDerivative"]));
-        assert_eq!(fmi2GetRealOutputDerivatives(f.c, &3, 1, &1, &mut x), fmi2Error);
-        assert!(f.logged(&["maxOutputDerivativeOrder"]));
+        // provided since issue 9 (tests/fmi_derivatives.rs): dF1/dx1 at the start time is -k1
+        assert_eq!(fmi2GetDirectionalDerivative(f.c, &3, 1, &1, 1, &1.0, &mut x), fmi2OK);
+        assert_eq!(x, -2.4e6);
+        assert_eq!(fmi2GetRealOutputDerivatives(f.c, &3, 1, &3, &mut x), fmi2Error);
+        assert!(f.logged(&["maxOutputDerivativeOrder = 2"]));
         assert_eq!(fmi2GetStatus(f.c, fmi2DoStepStatus, &mut s), fmi2Discard);
         assert_eq!(f.step(0.0, 1e-5), fmi2OK, "still usable");
         assert_eq!(fmi2CancelStep(f.c), fmi2Error);

@@ -136,10 +136,10 @@ fn state_of(f: &Fmu) -> State {
 }
 
 /// Status the standard prescribes for an allowed call with valid arguments.
-fn expected_allowed(func: Func) -> fmi2Status {
+fn expected_allowed(func: Func, st: State) -> fmi2Status {
     match func {
-        // optional capabilities this FMU does not provide
-        Func::GetDirectionalDerivative | Func::GetRealOutputDerivatives => fmi2Error,
+        // output derivatives need the solver: not in an Error state entered before initialization
+        Func::GetRealOutputDerivatives if st == State::Error => fmi2Error,
         // status kinds that cannot be retrieved (steps are synchronous): fmi2Discard
         Func::GetStatus | Func::GetIntegerStatus | Func::GetStringStatus => fmi2Discard,
         _ => fmi2OK,
@@ -161,7 +161,7 @@ fn every_function_in_every_state() {
             f.clear_log();
             let r = invoke(func, &mut f);
             if func.allowed_in(st) {
-                assert_eq!(r, expected_allowed(func), "{} in {st}: {:?}", func.name(), if f.c.is_null() { vec![] } else { f.messages() });
+                assert_eq!(r, expected_allowed(func, st), "{} in {st}: {:?}", func.name(), if f.c.is_null() { vec![] } else { f.messages() });
             } else {
                 assert_eq!(r, fmi2Error, "{} in {st}", func.name());
                 let msg = format!("Illegal call sequence: {} not allowed in state {st}", func.name());

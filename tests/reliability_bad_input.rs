@@ -264,7 +264,7 @@ fn outputs_cannot_be_set_in_any_state_that_allows_set() {
 fn fixed_parameters_after_initialization_are_rejected_naming_the_parameter() {
     let (a, b) = twins(5);
     let params: Vec<&vars::VarInfo> = vars::VARIABLES.iter().filter(|i| i.causality == Causality::Parameter).collect();
-    assert_eq!(params.len(), 10);
+    assert_eq!(params.len(), 11);
     for info in params {
         let name = info.name;
         let msg = format!("variable {name} is a fixed parameter: it can only be set before fmi2ExitInitializationMode (state is StepComplete)");

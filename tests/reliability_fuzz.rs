@@ -562,13 +562,18 @@ impl Ctx {
             22 => self.debug_logging(k),
             23 => {
                 let mut x = [0.0; 2];
-                self.exec(k, Func::GetDirectionalDerivative, Expect::ArgError, String::new(), || unsafe {
+                // provided since issue 9: valid arguments, state unchanged
+                let pre = self.slots[k].shadow;
+                self.exec(k, Func::GetDirectionalDerivative, Expect::Ok(fmi2Status::fmi2OK, pre), String::new(), || unsafe {
                     fmi2GetDirectionalDerivative(c, [3u32, 4].as_ptr(), 2, [1u32].as_ptr(), 1, [1.0].as_ptr(), x.as_mut_ptr())
                 });
             }
             24 => {
                 let mut x = [0.0; 1];
-                self.exec(k, Func::GetRealOutputDerivatives, Expect::ArgError, String::new(), || unsafe {
+                // provided since issue 9 once the isolator exists (an Error state entered before
+                // initialization has none: an argument error)
+                let pre = self.slots[k].shadow;
+                self.exec(k, Func::GetRealOutputDerivatives, Expect::Either(fmi2Status::fmi2OK, pre), String::new(), || unsafe {
                     fmi2GetRealOutputDerivatives(c, [3u32].as_ptr(), 1, [1].as_ptr(), x.as_mut_ptr())
                 });
             }

@@ -493,7 +493,7 @@ impl Model {
                 )));
             }
         }
-        let (dx, ddx) = self.step_derivatives(t);
+        let (dx, ddx) = self.step_derivatives(t, h);
         let input = Input { x: self.x, dx, ddx };
         let iso = self
             .isolator
@@ -534,7 +534,10 @@ impl Model {
     /// with `input_extrapolation` = 1 or 2, those of the polynomial through the inputs now
     /// and at the last one or two communication points (fewer at the start: the first step
     /// holds the input, the second is linear); with 0, the input is held.
-    fn step_derivatives(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+    ///
+    /// An extrapolation that would not stay finite over the step `h` (an absurd step or
+    /// jump of the samples) falls back to holding that input.
+    fn step_derivatives(&self, t: f64, h: f64) -> ([f64; 2], [f64; 2]) {
         let (mut d, mut dd) = (self.dx, self.ddx);
         for i in 0..2 {
             if self.dx_set[i] {
@@ -557,8 +560,14 @@ impl Model {
                     }
                 }
             }
-            d[i] = d1;
-            dd[i] = d2;
+            let end = x0 + d1 * h + d2 * h * h / 2.0;
+            if end.is_finite() && d1.is_finite() && d2.is_finite() {
+                d[i] = d1;
+                dd[i] = d2;
+            } else {
+                d[i] = 0.0;
+                dd[i] = 0.0;
+            }
         }
         (d, dd)
     }
@@ -653,10 +662,6 @@ impl Model {
             }
             if iso.time() != self.time {
                 return Err("time of the isolator does not match the time of the state".into());
-            }
-            let o = iso.outputs_with(self.x);
-            if !(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite()) {
-                return Err("the outputs of the restored state are not finite".into());
             }
         }
         Ok(())
