@@ -493,16 +493,20 @@ def figure(rows, ref, path, H=1e-4):
         dt = ref["t"][1] - ref["t"][0]
         idx = np.rint(run["t"] / dt).astype(int)
         e = np.abs(run["F2"] - ref["F2"][idx]) / np.max(np.abs(ref["F2"]))
-        ax[1].semilogy(run["t"], np.maximum(e, 1e-12), lw=1, label=lab)
+        # envelope: the largest error in each 10 ms
+        nb = max(1, int(round(0.01 / H)))
+        m = len(e) // nb
+        env = np.nanmax(e[:m * nb].reshape(m, nb), axis=1)
+        ax[1].semilogy(run["t"][:m * nb].reshape(m, nb)[:, -1], np.maximum(env, 1e-12), lw=1.2, label=lab)
     peak = np.max(np.abs(ref["F2"]))
     ax[0].set_ylim(-2 * peak, 2 * peak)
     ax[0].set_ylabel("F2 on the body [N]")
     ax[0].set_title(f"Quarter car over a {CAR['bump'] * 1e3:g} mm bump, communication step {H:g} s")
     ax[0].set_xlim(0, ref["t"][-1])
     ax[0].legend(fontsize=8)
-    ax[1].set_ylabel("|F2 - F2_ref| / max |F2_ref|")
+    ax[1].set_ylabel("max over 10 ms of |F2 - F2_ref| / max |F2_ref|")
     ax[1].set_xlabel("t [s]")
-    ax[1].set_ylim(1e-9, 10)
+    ax[1].set_ylim(1e-6, 10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
