@@ -125,7 +125,9 @@ fn directional_derivative_rejects_what_is_not_an_output_or_input() {
 
 /// x1 = 0.2 mm sin(2 pi 550 t) with its derivative, communication step h; returns the
 /// outputs and their first and second derivatives from the FMU at every point.
-fn sine_run(h: f64, n: usize) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+type Series = Vec<[f64; 3]>;
+
+fn sine_run(h: f64, n: usize) -> (Series, Series, Series) {
     let f = Fmu::new();
     f.init(0.0, Some(1.0));
     let w = 2.0 * std::f64::consts::PI * 550.0;

@@ -442,7 +442,7 @@ impl Model {
             };
             if let Some(span) = span {
                 s.horizon_steps = horizon_steps(span, self.max_step);
-                if !(s.horizon_steps <= MAX_HORIZON_STEPS) {
+                if s.horizon_steps.is_nan() || s.horizon_steps > MAX_HORIZON_STEPS {
                     let what = if self.horizon > 0.0 { format!("parameter horizon = {:e} s", self.horizon) } else { format!("the stop time span {span:e} s of fmi2SetupExperiment") };
                     return Err(FmiError::arg(format!(
                         "{what} needs {:e} internal steps of max_step = {:e} s: allowed at most {MAX_HORIZON_STEPS:e} internal steps (horizon <= {:e} s)",
