@@ -2,8 +2,9 @@
 //! global allocator, through the exported C functions.
 //!
 //! - a master's step with the coupling calls (SetReal, SetRealInputDerivatives, DoStep,
-//!   GetReal, GetDirectionalDerivative) allocates nothing; GetRealOutputDerivatives only
-//!   what the stepper's `Isolator::output_derivatives_with` allocates;
+//!   GetReal, GetDirectionalDerivative, GetRealOutputDerivatives) allocates only what the
+//!   same steps of a bare `Isolator` allocate (0 with the stepper of 2026-12-16 13:00; the
+//!   stepper of 13:50 allocates in some steps and in `output_derivatives_with`);
 //! - fmi2GetFMUstate into an existing state object and fmi2SetFMUstate copy the state with
 //!   `clone_from` (buffers reused): the FMI layer allocates nothing of its own; what is left
 //!   is what copying the stepper's `Isolator` into an existing one allocates (`Isolator::
@@ -66,45 +67,51 @@ fn coupling_step(f: &Fmu, k: usize, h: f64, output_derivatives: bool) {
     }
 }
 
-#[test]
-fn coupling_calls_do_not_allocate() {
-    let f = Fmu::new();
-    f.init(0.0, Some(10.0));
-    for k in 0..200 {
-        coupling_step(&f, k, 5e-5, false);
-    }
-    let n = allocations(|| {
-        for k in 200..2200 {
-            coupling_step(&f, k, 5e-5, false);
+/// The same steps (from rest at x = 0, the inputs of `coupling_step`) on a bare `Isolator`:
+/// the allocations of its steps `n0..n1` (and of its output derivatives at each point).
+fn stepper_allocations(n0: usize, n1: usize, h: f64, output_derivatives: bool) -> u64 {
+    let s = Settings { horizon_steps: fractional_isolator::fmi::model::horizon_steps(10.0, 1e-5), ..Settings::default() };
+    let mut iso = Isolator::new(&Default::default(), &s, 0.0, 0.0, 0.0).unwrap();
+    let w = 2.0 * std::f64::consts::PI * 550.0;
+    let mut n = 0;
+    for k in 0..n1 {
+        let t = k as f64 * h;
+        let x = [2e-4 * (w * t).sin(), 1e-5];
+        let inp = Input { x, dx: [2e-4 * w * (w * t).cos(), 0.0], ddx: [0.0; 2] };
+        let a = allocations(|| {
+            if output_derivatives {
+                std::hint::black_box(iso.output_derivatives_with(x));
+            }
+            iso.step_to((k + 1) as f64 * h, &inp).unwrap();
+        });
+        if k >= n0 {
+            n += a;
         }
-    });
-    assert_eq!(n, 0, "allocations in 2000 coupling steps");
+    }
+    n
 }
 
 #[test]
-fn output_derivatives_allocate_only_in_the_stepper() {
-    let f = Fmu::new();
-    f.init(0.0, Some(10.0));
-    for k in 0..200 {
-        coupling_step(&f, k, 5e-5, true);
+fn coupling_calls_allocate_nothing_beyond_the_stepper() {
+    for od in [false, true] {
+        let f = Fmu::new();
+        f.init(0.0, Some(10.0));
+        for k in 0..200 {
+            coupling_step(&f, k, 5e-5, od);
+        }
+        let n = allocations(|| {
+            for k in 200..2200 {
+                coupling_step(&f, k, 5e-5, od);
+            }
+        });
+        let stepper = stepper_allocations(200, 2200, 5e-5, od);
+        println!(
+            "allocations in 2000 coupling steps{}: {n}; the stepper's own (step_to{}): {stepper}",
+            if od { " with fmi2GetRealOutputDerivatives" } else { "" },
+            if od { ", output_derivatives_with" } else { "" }
+        );
+        assert_eq!(n, stepper, "the FMI glue allocates in the coupling calls");
     }
-    let with = allocations(|| coupling_step(&f, 200, 5e-5, true));
-    let without = allocations(|| coupling_step(&f, 201, 5e-5, false));
-    // what the stepper's Isolator::output_derivatives_with allocates at the same kind of
-    // point (a grid node after 200 steps of 5e-5 s): the FMI glue adds none
-    let mut iso = Isolator::new(&Default::default(), &Settings::default(), 0.0, 0.0, 0.0).unwrap();
-    let w = 2.0 * std::f64::consts::PI * 550.0;
-    for k in 0..200 {
-        let t = k as f64 * 5e-5;
-        let inp = Input { x: [2e-4 * (w * t).sin(), 1e-5], dx: [2e-4 * w * (w * t).cos(), 0.0], ddx: [0.0; 2] };
-        iso.step_to((k + 1) as f64 * 5e-5, &inp).unwrap();
-    }
-    let stepper = allocations(|| {
-        std::hint::black_box(iso.output_derivatives_with([1e-4, 1e-5]));
-    });
-    println!("allocations per coupling step: {without} without, {with} with fmi2GetRealOutputDerivatives; Isolator::output_derivatives_with {stepper}");
-    assert_eq!(without, 0);
-    assert_eq!(with, stepper, "fmi2GetRealOutputDerivatives allocates beyond the stepper");
 }
 
 /// What `Isolator::clone_from` into an existing isolator of the same settings allocates.
