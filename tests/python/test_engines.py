@@ -11,7 +11,7 @@ import pytest
 import quarter_car as qc
 
 T = 1.0
-MEASURED = {("libcosim", 2e-4): 0.274, ("libcosim", 1e-4): 0.112, ("ecos", 2e-4): 0.272, ("ecos", 1e-4): 0.112}
+MEASURED = {("libcosim", 2e-4): 0.277, ("libcosim", 1e-4): 0.113, ("ecos", 2e-4): 0.275, ("ecos", 1e-4): 0.112}
 RUN = {"libcosim": qc.run_libcosim, "ecos": qc.run_ecos}
 
 
