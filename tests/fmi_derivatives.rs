@@ -95,7 +95,7 @@ fn directional_derivative_is_the_feedthrough_on_and_between_grid_nodes() {
     for (what, e) in &cases {
         println!("directional derivative vs central differences, {what}: {e:.2e} relative");
     }
-    // measured 2026-12: <= 5.4e-10 (rounding of the central differences); issue 9 asks 1e-8
+    // measured 2026-12: <= 9.9e-10 (rounding of the central differences); issue 9 asks 1e-8
     for (what, e) in cases {
         assert!(e <= 3e-9, "{what}: {e:e}");
     }
