@@ -185,7 +185,7 @@ ffi_fn! {
         if s.is_null() {
             *s = new_snapshot(i.model.clone());
         } else {
-            arg_state!(*s)?.model = i.model.clone(); // reuse, as FMI 2.0 allows
+            arg_state!(*s)?.model.clone_from(&i.model); // reuse, as FMI 2.0 allows (and its buffers)
         }
         Ok(fmi2OK)
     }
@@ -193,8 +193,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status in SetFMUstate |i| {
-        let m = arg_state!(s)?.model.clone();
-        i.restore(&m);
+        i.restore(&arg_state!(s)?.model);
         Ok(fmi2OK)
     }
 }
@@ -247,14 +246,20 @@ ffi_fn! {
 ffi_fn! {
     fn fmi2GetDirectionalDerivative(
         c: fmi2Component,
-        _unknown: *const fmi2ValueReference,
-        _nu: size_t,
-        _known: *const fmi2ValueReference,
-        _nk: size_t,
-        _dv_known: *const fmi2Real,
-        _dv_unknown: *mut fmi2Real,
-    ) -> fmi2Status in GetDirectionalDerivative |_| {
-        Err(FmiError::arg("directional derivatives are not provided (providesDirectionalDerivative = false)"))
+        unknown: *const fmi2ValueReference,
+        nu: size_t,
+        known: *const fmi2ValueReference,
+        nk: size_t,
+        dv_known: *const fmi2Real,
+        dv_unknown: *mut fmi2Real,
+    ) -> fmi2Status in GetDirectionalDerivative |i| {
+        i.model.directional_derivative(
+            arg_slice!(unknown, nu, "vUnknown_ref")?,
+            arg_slice!(known, nk, "vKnown_ref")?,
+            arg_slice!(dv_known, nk, "dvKnown")?,
+            arg_slice_mut!(dv_unknown, nu, "dvUnknown")?,
+        )?;
+        Ok(fmi2OK)
     }
 }
 
@@ -266,8 +271,9 @@ ffi_fn! {
 }
 
 ffi_fn! {
-    fn fmi2GetRealOutputDerivatives(c: fmi2Component, _vr: *const fmi2ValueReference, _n: size_t, _order: *const fmi2Integer, _v: *mut fmi2Real) -> fmi2Status in GetRealOutputDerivatives |_| {
-        Err(FmiError::arg("output derivatives are not provided (maxOutputDerivativeOrder = 0)"))
+    fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, n: size_t, order: *const fmi2Integer, v: *mut fmi2Real) -> fmi2Status in GetRealOutputDerivatives |i| {
+        i.model.output_derivatives(arg_slice!(vr, n, "vr")?, arg_slice!(order, n, "order")?, arg_slice_mut!(v, n, "value")?)?;
+        Ok(fmi2OK)
     }
 }
 

@@ -32,7 +32,7 @@ impl FmiError {
 pub type FmiResult<T> = Result<T, FmiError>;
 
 /// The model part of an instance (what fmi2GetFMUstate copies).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct Model {
     /// FMI state of the instance
     pub state: State,
@@ -42,12 +42,26 @@ pub struct Model {
     pub horizon: f64,
     /// 1 = compressed, 2 = full
     pub memory: i32,
+    /// inputs without a derivative from the master over a step: 0 = held, 1 = extrapolated
+    /// linearly through the last two communication points, 2 = quadratically through the
+    /// last three (`input_extrapolation`)
+    pub extrapolation: i32,
     /// the inputs x1, x2 at the current time: as set by the master, or, when the master has
     /// not set them since the last step, continued along their derivatives to the current time
     pub x: [f64; 2],
     /// input derivatives (order 1) set by fmi2SetRealInputDerivatives; they apply until they
     /// are set again (or fmi2Reset)
     pub dx: [f64; 2],
+    /// second derivatives of the inputs over the step (from the quadratic extrapolation;
+    /// zero for inputs whose derivative the master sets)
+    pub ddx: [f64; 2],
+    /// whether the master has set a derivative of input i (fmi2SetRealInputDerivatives)
+    /// since the instantiation or the last fmi2Reset: such an input is never extrapolated
+    pub dx_set: [bool; 2],
+    /// the communication points of the last two fmi2DoStep calls and the inputs at them,
+    /// most recent first (the samples the extrapolation draws its polynomial through); None
+    /// before the first (second) step
+    pub samples: [Option<(f64, [f64; 2])>; 2],
     pub start_time: f64,
     pub stop_time: Option<f64>,
     pub tolerance: Option<f64>,
@@ -55,6 +69,20 @@ pub struct Model {
     pub time: f64,
     /// None before fmi2ExitInitializationMode
     pub isolator: Option<Isolator>,
+}
+
+impl Clone for Model {
+    fn clone(&self) -> Self {
+        Model { isolator: self.isolator.clone(), ..*self }
+    }
+
+    /// Copies `src` into `self` reusing the isolator's buffers (fmi2GetFMUstate into an
+    /// existing state object, fmi2SetFMUstate): every other field is plain data.
+    fn clone_from(&mut self, src: &Self) {
+        let iso = self.isolator.take();
+        *self = Model { isolator: iso, ..*src };
+        self.isolator.clone_from(&src.isolator);
+    }
 }
 
 fn start_real(v: Var) -> f64 {
@@ -78,8 +106,12 @@ impl Default for Model {
             max_step: start_real(Var::MaxStep),
             horizon: start_real(Var::Horizon),
             memory: Var::Memory.info().start_integer(),
+            extrapolation: Var::InputExtrapolation.info().start_integer(),
             x: [start_real(Var::X1), start_real(Var::X2)],
             dx: [0.0; 2],
+            ddx: [0.0; 2],
+            dx_set: [false; 2],
+            samples: [None; 2],
             start_time: vars::DEFAULT_START_TIME.unwrap_or(0.0),
             stop_time: None,
             tolerance: None,
@@ -122,6 +154,99 @@ impl Model {
         Outputs { f1: o.f1 + 0.0, f2: o.f2 + 0.0, y: o.y + 0.0 }
     }
 
+    /// d(F1, F2, y)/d(x1, x2) at the current time, history fixed: what a change of the
+    /// inputs set now does to the outputs reported now (rows F1, F2, y; columns x1, x2).
+    /// Before the isolator exists it is the static equilibrium's (`y = (k1 x1 + k2 x2)/(k1 +
+    /// k2)`, `Fi = ki (y - xi)`).
+    pub fn feedthrough(&self) -> [[f64; 2]; 3] {
+        match &self.isolator {
+            Some(iso) => iso.feedthrough(),
+            None => {
+                let p = &self.params;
+                let w = [p.k1 / (p.k1 + p.k2), p.k2 / (p.k1 + p.k2)];
+                [
+                    [p.k1 * (w[0] - 1.0), p.k1 * w[1]],
+                    [p.k2 * w[0], p.k2 * (w[1] - 1.0)],
+                    w,
+                ]
+            }
+        }
+    }
+
+    /// fmi2GetDirectionalDerivative: `dv_unknown = J dv_known` with J the rows of
+    /// [`Model::feedthrough`] for the unknowns (outputs F1, F2, y) and its columns for the
+    /// knowns (inputs x1, x2). Every reference is checked before anything is written.
+    pub fn directional_derivative(&self, unknown: &[u32], known: &[u32], dv_known: &[f64], dv_unknown: &mut [f64]) -> FmiResult<()> {
+        let row = |v: Var| match v {
+            Var::F1 => Some(0),
+            Var::F2 => Some(1),
+            Var::Y => Some(2),
+            _ => None,
+        };
+        let rows = lookup(unknown, BaseType::Real)?;
+        if let Some(i) = rows.iter().find(|i| row(i.var).is_none()) {
+            return Err(FmiError::arg(format!(
+                "{} is not an output: the unknowns of fmi2GetDirectionalDerivative can be F1, F2, y",
+                i.name
+            )));
+        }
+        let cols = lookup(known, BaseType::Real)?;
+        if let Some(i) = cols.iter().find(|i| input_index(i.var).is_none()) {
+            return Err(FmiError::arg(format!(
+                "{} is not an input: the knowns of fmi2GetDirectionalDerivative can be x1, x2",
+                i.name
+            )));
+        }
+        if let Some(v) = dv_known.iter().find(|v| !v.is_finite()) {
+            return Err(FmiError::arg(format!("dvKnown = {v} is not usable: allowed finite values")));
+        }
+        let j = self.feedthrough();
+        for (out, r) in dv_unknown.iter_mut().zip(rows.iter()) {
+            let r = row(r.var).expect("checked above");
+            *out = cols.iter().zip(dv_known).map(|(c, &d)| j[r][input_index(c.var).expect("checked above")] * d).sum();
+        }
+        Ok(())
+    }
+
+    /// fmi2GetRealOutputDerivatives: `d^k/dt^k` of the outputs F1, F2, y at the current
+    /// time, k = 1 or 2 (maxOutputDerivativeOrder = 2), with the inputs as set now
+    /// ([`Isolator::output_derivatives_with`]). Every reference and order is checked before
+    /// anything is written.
+    pub fn output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> FmiResult<()> {
+        let row = |v: Var| match v {
+            Var::F1 => Some(0),
+            Var::F2 => Some(1),
+            Var::Y => Some(2),
+            _ => None,
+        };
+        let infos = lookup(vrs, BaseType::Real)?;
+        for (info, &o) in infos.iter().zip(orders) {
+            if row(info.var).is_none() {
+                return Err(FmiError::arg(format!("{} is not an output: output derivatives exist for F1, F2, y", info.name)));
+            }
+            if !(o == 1 || o == 2) {
+                return Err(FmiError::arg(format!(
+                    "derivative order {o} of {} is not provided: allowed 1 or 2 (maxOutputDerivativeOrder = 2)",
+                    info.name
+                )));
+            }
+        }
+        let iso = self
+            .isolator
+            .as_ref()
+            .ok_or_else(|| FmiError::arg("no output derivatives before fmi2ExitInitializationMode"))?;
+        let d = iso.output_derivatives_with(self.x);
+        for ((v, info), &o) in out.iter_mut().zip(infos.iter()).zip(orders) {
+            let k = o as usize - 1;
+            *v = match row(info.var) {
+                Some(0) => d[k].f1,
+                Some(1) => d[k].f2,
+                _ => d[k].y,
+            };
+        }
+        Ok(())
+    }
+
     /// The current value of a Real variable.
     pub fn get_real(&self, v: Var) -> f64 {
         let p = &self.params;
@@ -141,6 +266,7 @@ impl Model {
             Var::MaxStep => self.max_step,
             Var::Horizon => self.horizon,
             Var::Memory => self.memory as f64,
+            Var::InputExtrapolation => self.extrapolation as f64,
         }
     }
 
@@ -148,8 +274,8 @@ impl Model {
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
         // outputs are computed once for the whole call
-        let o = if infos.clone().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
-        for (slot, info) in out.iter_mut().zip(infos) {
+        let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
+        for (slot, info) in out.iter_mut().zip(infos.iter()) {
             *slot = match (info.var, o) {
                 (Var::F1, Some(o)) => o.f1,
                 (Var::F2, Some(o)) => o.f2,
@@ -160,12 +286,13 @@ impl Model {
         Ok(())
     }
 
-    /// Reads several Integer (Enumeration) variables.
+    /// Reads several Integer variables.
     pub fn get_integers(&self, vrs: &[u32], out: &mut [i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
-        for (slot, info) in out.iter_mut().zip(infos) {
+        for (slot, info) in out.iter_mut().zip(infos.iter()) {
             *slot = match info.var {
                 Var::Memory => self.memory,
+                Var::InputExtrapolation => self.extrapolation,
                 v => return Err(FmiError::arg(format!("variable {} is not an Integer", v.info().name))),
             };
         }
@@ -195,7 +322,7 @@ impl Model {
         let infos = lookup(vrs, BaseType::Real)?;
         // staged copies: nothing changes unless all are accepted
         let (mut x, mut p, mut max_step, mut horizon) = (self.x, self.params, self.max_step, self.horizon);
-        for (info, &v) in infos.zip(values) {
+        for (info, &v) in infos.iter().zip(values) {
             self.check_settable(info)?;
             if !v.is_finite() {
                 return Err(FmiError::arg(format!(
@@ -215,39 +342,40 @@ impl Model {
                 Var::Alpha2 => p.alpha2 = v,
                 Var::MaxStep => max_step = v,
                 Var::Horizon => horizon = v,
-                Var::F1 | Var::F2 | Var::Y | Var::Memory => unreachable!("check_settable rejects outputs; Memory is an Integer"),
+                Var::F1 | Var::F2 | Var::Y | Var::Memory | Var::InputExtrapolation => unreachable!("check_settable rejects outputs; Memory and InputExtrapolation are Integers"),
             }
         }
         (self.x, self.params, self.max_step, self.horizon) = (x, p, max_step, horizon);
         Ok(())
     }
 
-    /// Sets several Integer (Enumeration) variables (checked first; the range of `memory` is
-    /// validated at fmi2ExitInitializationMode like every parameter).
+    /// Sets several Integer variables (checked first; the ranges of `memory` and
+    /// `input_extrapolation` are validated at fmi2ExitInitializationMode like every parameter).
     pub fn set_integers(&mut self, vrs: &[u32], values: &[i32]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Integer)?;
-        for info in infos.clone() {
+        for info in infos.iter() {
             self.check_settable(info)?;
         }
-        for (info, &v) in infos.zip(values) {
-            if info.var == Var::Memory {
-                self.memory = v;
+        for (info, &v) in infos.iter().zip(values) {
+            match info.var {
+                Var::Memory => self.memory = v,
+                Var::InputExtrapolation => self.extrapolation = v,
+                _ => unreachable!("lookup returns Integer variables only"),
             }
         }
         Ok(())
     }
 
-    /// fmi2SetRealInputDerivatives: order 1 only, inputs only, finite values.
+    /// fmi2SetRealInputDerivatives: orders 1 and 2, inputs only, finite values.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        let mut dx = self.dx; // staged: nothing changes unless all are accepted
-        for ((info, &o), &v) in infos.zip(orders).zip(values) {
-            let i = input_index(info.var).ok_or_else(|| {
-                FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name))
-            })?;
-            if o != 1 {
+        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
+            if input_index(info.var).is_none() {
+                return Err(FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name)));
+            }
+            if o != 1 && o != 2 {
                 return Err(FmiError::arg(format!(
-                    "derivative order {o} of {} is not supported: allowed order 1 (canInterpolateInputs)",
+                    "derivative order {o} of {} is not supported: allowed orders 1 and 2 (canInterpolateInputs; order 2 is this FMU's extension, see its documentation)",
                     info.name
                 )));
             }
@@ -257,9 +385,26 @@ impl Model {
                     info.name
                 )));
             }
-            dx[i] = v;
         }
-        self.dx = dx;
+        // all checked: now set (nothing is changed by a rejected call). An order-1 value
+        // replaces the slope and clears the second derivative (a master that sends order 1
+        // only never keeps a stale one); order-2 values are applied after the order-1 ones,
+        // so both may come in one call, or order 2 in a call after order 1.
+        for pass in [1, 2] {
+            for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
+                if o != pass {
+                    continue;
+                }
+                let i = input_index(info.var).expect("checked above");
+                if o == 1 {
+                    self.dx[i] = v;
+                    self.ddx[i] = 0.0;
+                } else {
+                    self.ddx[i] = v;
+                }
+                self.dx_set[i] = true;
+            }
+        }
         Ok(())
     }
 
@@ -337,6 +482,7 @@ impl Model {
     /// instance stays in initialization mode (fix the parameter and call again).
     pub fn exit_initialization(&mut self) -> FmiResult<()> {
         self.params.validate().map_err(|e| FmiError::arg(e.to_string()))?;
+        self.check_extrapolation()?;
         let s = self.settings()?;
         s.validate(&self.params).map_err(|e| FmiError::arg(e.to_string()))?;
         let iso = Isolator::new(&self.params, &s, self.start_time, self.x[0], self.x[1])
@@ -381,12 +527,13 @@ impl Model {
                 round_up(self.time + h - self.start_time)
             )));
         }
+        let (dx, ddx) = self.step_derivatives(t, h);
+        let input = Input { x: self.x, dx, ddx };
         let iso = self
             .isolator
             .as_mut()
             .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
         let design_steps = iso.settings().horizon_steps;
-        let input = Input { x: self.x, dx: self.dx, ddx: [0.0; 2] };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
@@ -401,14 +548,78 @@ impl Model {
             e => FmiError::internal(format!("the solver failed: {e}")),
         })?;
         let t_end = iso.time();
+        self.samples = [Some((t, input.x)), self.samples[0]];
         for i in 0..2 {
-            self.x[i] = input.x[i] + input.dx[i] * h;
+            // the input continues along its Taylor polynomial (the master's derivatives or
+            // the extrapolation's) until it is set again
+            self.x[i] = input.x[i] + input.dx[i] * h + input.ddx[i] * h * h / 2.0;
+            self.dx[i] = input.dx[i] + input.ddx[i] * h;
+            self.ddx[i] = input.ddx[i];
         }
         self.time = t_end;
         Ok(())
     }
 
-    /// Checks a restored state (from bytes) for values a live instance can hold.
+    /// `input_extrapolation` in its range.
+    fn check_extrapolation(&self) -> FmiResult<()> {
+        match self.extrapolation {
+            0..=2 => Ok(()),
+            v => Err(FmiError::arg(format!(
+                "parameter input_extrapolation = {v} is out of range: allowed 0 (hold), 1 (linear) or 2 (quadratic extrapolation)"
+            ))),
+        }
+    }
+
+    /// The first and second derivatives of the inputs over the step from the communication
+    /// point `t`: the master's where it set them (fmi2SetRealInputDerivatives); otherwise,
+    /// with `input_extrapolation` = 1 or 2, those of the polynomial through the inputs now
+    /// and at the last one or two communication points (fewer at the start: the first step
+    /// holds the input, the second is linear); with 0, the input is held.
+    ///
+    /// An extrapolation that would not stay finite over the step `h` (an absurd step or
+    /// jump of the samples) falls back to holding that input.
+    fn step_derivatives(&self, t: f64, h: f64) -> ([f64; 2], [f64; 2]) {
+        let (mut d, mut dd) = (self.dx, self.ddx);
+        for i in 0..2 {
+            if self.dx_set[i] {
+                continue;
+            }
+            let x0 = self.x[i];
+            let (mut d1, mut d2) = (0.0, 0.0);
+            if self.extrapolation >= 1 {
+                if let Some((t1, x1)) = self.samples[0].filter(|s| t - s.0 > time_tol(t)) {
+                    // divided differences of (t, x0), (t1, x1), (t2, x2)
+                    let f01 = (x0 - x1[i]) / (t - t1);
+                    d1 = f01;
+                    if self.extrapolation == 2 {
+                        if let Some((t2, x2)) = self.samples[1].filter(|s| t1 - s.0 > time_tol(t1)) {
+                            let f12 = (x1[i] - x2[i]) / (t1 - t2);
+                            let f012 = (f01 - f12) / (t - t2);
+                            d1 = f01 + f012 * (t - t1);
+                            d2 = 2.0 * f012;
+                        }
+                    }
+                }
+            }
+            let end = x0 + d1 * h + d2 * h * h / 2.0;
+            if end.is_finite() && d1.is_finite() && d2.is_finite() {
+                d[i] = d1;
+                dd[i] = d2;
+            } else {
+                d[i] = 0.0;
+                dd[i] = 0.0;
+            }
+        }
+        (d, dd)
+    }
+
+    /// Checks a restored state (from bytes) for values a live instance can hold: every
+    /// number finite, times ordered, the Integer parameters in range, and, once the isolator
+    /// exists, everything the FMI layer keeps beside it derived again and compared with what
+    /// the isolator holds (parameters, solver settings, time), so that an edited state can
+    /// neither report values the solver does not use nor drive the solver with settings the
+    /// instance never validated. The isolator's own state is rebuilt from its parameters and
+    /// settings and checked by the stepper when it is decoded.
     pub fn check_restored(&self) -> Result<(), String> {
         match self.state {
             State::StartAndEnd | State::Fatal | State::StepInProgress => {
@@ -426,18 +637,73 @@ impl Model {
             }
             State::Error => {}
         }
-        let finite = self.x.iter().chain(&self.dx).all(|v| v.is_finite())
-            && self.time.is_finite()
-            && self.start_time.is_finite()
-            && self.stop_time.map_or(true, f64::is_finite);
-        if !finite {
-            return Err("non-finite inputs or times".into());
+        let p = &self.params;
+        let reals = [
+            ("x1", self.x[0]),
+            ("x2", self.x[1]),
+            ("der(x1)", self.dx[0]),
+            ("der(x2)", self.dx[1]),
+            ("der(x1, 2)", self.ddx[0]),
+            ("der(x2, 2)", self.ddx[1]),
+            ("time", self.time),
+            ("start time", self.start_time),
+            ("stop time", self.stop_time.unwrap_or(0.0)),
+            ("tolerance", self.tolerance.unwrap_or(1.0)),
+            ("m", p.m),
+            ("k1", p.k1),
+            ("k2", p.k2),
+            ("c1", p.c1),
+            ("c2", p.c2),
+            ("alpha1", p.alpha1),
+            ("alpha2", p.alpha2),
+            ("max_step", self.max_step),
+            ("horizon", self.horizon),
+        ];
+        if let Some((name, v)) = reals.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(format!("{name} = {v} is not finite"));
+        }
+        if self.stop_time.is_some_and(|t| t < self.start_time) {
+            return Err(format!("stop time {:e} is before the start time {:e}", self.stop_time.unwrap_or(0.0), self.start_time));
+        }
+        if self.tolerance.is_some_and(|t| t <= 0.0) {
+            return Err("tolerance <= 0".into());
+        }
+        if self.time < self.start_time - time_tol(self.start_time) {
+            return Err(format!("time {:e} is before the start time {:e}", self.time, self.start_time));
+        }
+        let mut later = self.time;
+        for (t, x) in self.samples.iter().flatten() {
+            if !(t.is_finite() && x.iter().all(|v| v.is_finite())) {
+                return Err("an input sample is not finite".into());
+            }
+            if *t < self.start_time - time_tol(self.start_time) || *t >= later {
+                return Err(format!("the input sample at t = {t:e} is not between the start time and the time {later:e} after it"));
+            }
+            later = *t;
+        }
+        if self.samples[0].is_none() && self.samples[1].is_some() {
+            return Err("an older input sample without the last one".into());
         }
         if let Some(iso) = &self.isolator {
+            p.validate().map_err(|e| e.to_string())?;
+            if self.memory != 1 && self.memory != 2 {
+                return Err(format!("memory = {} is out of range", self.memory));
+            }
+            self.check_extrapolation().map_err(|e| e.msg)?;
+            if iso.params() != p {
+                return Err("the parameters of the FMU do not match the parameters of the solver".into());
+            }
+            let s = self.settings().map_err(|e| e.msg)?;
+            s.validate(p).map_err(|e| e.to_string())?;
+            if *iso.settings() != s {
+                return Err(format!(
+                    "the solver settings {:?} do not match the settings derived from max_step, horizon, memory and the stop time ({s:?})",
+                    iso.settings()
+                ));
+            }
             if iso.time() != self.time {
                 return Err("time of the isolator does not match the time of the state".into());
             }
-            iso.params().validate().map_err(|e| e.to_string())?;
         }
         Ok(())
     }
@@ -456,18 +722,46 @@ pub fn horizon_steps(span: f64, max_step: f64) -> f64 {
     2.0 * (span / max_step).ceil() + 1024.0
 }
 
-/// Looks up value references of one base type; an unknown one is an error naming it. All
-/// are checked before the variables are handed out (as an iterator: no allocation on the
-/// stepping loop's calls; clone it to go over them twice).
-pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<impl Iterator<Item = &'static VarInfo> + Clone + '_> {
-    let find = move |vr: u32| match base {
+fn find(vr: u32, base: BaseType) -> Option<&'static VarInfo> {
+    match base {
         BaseType::Real => vars::real_var(vr),
         BaseType::Integer => vars::integer_var(vr),
-    };
-    if let Some(&vr) = vrs.iter().find(|&&vr| find(vr).is_none()) {
-        let known: Vec<String> =
-            vars::VARIABLES.iter().filter(|v| v.base == base).map(|v| format!("{} ({})", v.vr, v.name)).collect();
-        return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
     }
-    Ok(vrs.iter().filter_map(move |&vr| find(vr)))
+}
+
+/// Value references of one base type, all known (checked by [`lookup`]); iterating gives
+/// their variables without allocating.
+#[derive(Clone, Copy)]
+pub struct Vars<'a> {
+    vrs: &'a [u32],
+    base: BaseType,
+}
+
+impl<'a> Vars<'a> {
+    pub fn iter(&self) -> impl Iterator<Item = &'static VarInfo> + 'a {
+        let base = self.base;
+        self.vrs.iter().map(move |&vr| find(vr, base).expect("checked by lookup"))
+    }
+    pub fn len(&self) -> usize {
+        self.vrs.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.vrs.is_empty()
+    }
+}
+
+/// Looks up value references of one base type; an unknown one is an error naming it (no
+/// allocation unless there is an error).
+pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vars<'_>> {
+    for &vr in vrs {
+        if find(vr, base).is_none() {
+            let known: Vec<String> = vars::VARIABLES
+                .iter()
+                .filter(|v| v.base == base)
+                .map(|v| format!("{} ({})", v.vr, v.name))
+                .collect();
+            return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
+        }
+    }
+    Ok(Vars { vrs, base })
 }

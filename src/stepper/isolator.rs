@@ -339,7 +339,7 @@ impl Drop for Kernel {
 }
 
 /// History of `v = u - u(t0)` for one element.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Default, Serialize, Deserialize)]
 struct ElementMemory {
     /// ring of the last L values, stored twice so the window is one slice
     ring: Vec<f64>,
@@ -437,7 +437,7 @@ struct Level {
 }
 
 /// The serializable part of an [`Isolator`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct IsolatorState {
     params: Params,
     settings: Settings,
@@ -562,9 +562,93 @@ pub const MAX_KINKS: usize = 4;
 /// costs O(M^2) to build (once per length after the start-up) and O(M + modes) to apply.
 pub const MAX_CORRECTED_LEVELS: usize = 256;
 
+impl Clone for ElementMemory {
+    fn clone(&self) -> Self {
+        let mut m = ElementMemory::default();
+        m.clone_from(self);
+        m
+    }
+    /// Reuses the buffers: a rollback (fmi2SetFMUstate into an existing state) allocates
+    /// nothing once the buffers have their size.
+    fn clone_from(&mut self, src: &Self) {
+        self.ring.clone_from(&src.ring);
+        self.head = src.head;
+        self.modes.clone_from(&src.modes);
+        self.far = src.far;
+        self.all.clone_from(&src.all);
+        self.all_w.clone_from(&src.all_w);
+        self.v12 = src.v12;
+    }
+}
+
+impl Clone for IsolatorState {
+    fn clone(&self) -> Self {
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
+        IsolatorState {
+            params: *params,
+            settings: *settings,
+            t0: *t0,
+            h: *h,
+            ch: *ch,
+            start_shape: *start_shape,
+            f_first: *f_first,
+            substeps: *substeps,
+            start_line: *start_line,
+            n: *n,
+            t: *t,
+            x_now: *x_now,
+            u0: *u0,
+            y: *y,
+            f: *f,
+            outs: *outs,
+            cur: *cur,
+            pending: *pending,
+            between: *between,
+            interval: *interval,
+            last_input: *last_input,
+            kinks: *kinks,
+            prev_jump: *prev_jump,
+            kinks_until: *kinks_until,
+            mem: mem.clone(),
+        }
+    }
+    /// Field by field, reusing the history buffers (the destructuring names every field, so
+    /// a new one cannot be forgotten here).
+    fn clone_from(&mut self, src: &Self) {
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
+        self.params = *params;
+        self.settings = *settings;
+        self.t0 = *t0;
+        self.h = *h;
+        self.ch = *ch;
+        self.start_shape = *start_shape;
+        self.f_first = *f_first;
+        self.substeps = *substeps;
+        self.start_line = *start_line;
+        self.n = *n;
+        self.t = *t;
+        self.x_now = *x_now;
+        self.u0 = *u0;
+        self.y = *y;
+        self.f = *f;
+        self.outs = *outs;
+        self.cur = *cur;
+        self.pending = *pending;
+        self.between = *between;
+        self.interval = *interval;
+        self.last_input = *last_input;
+        self.kinks = *kinks;
+        self.prev_jump = *prev_jump;
+        self.kinks_until = *kinks_until;
+        for (m, s) in self.mem.iter_mut().zip(mem) {
+            m.clone_from(s);
+        }
+    }
+}
+
 /// The stepper: parameters, settings and state of one bushing. A plain value: `Clone`,
 /// serde (`IsolatorState` plus tables rebuilt on load), deterministic.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 #[serde(try_from = "IsolatorState", into = "IsolatorState")]
 pub struct Isolator {
     st: IsolatorState,
@@ -574,6 +658,21 @@ pub struct Isolator {
     /// the response of intervals after the start-up, which depends only on their length:
     /// computed once, shared by every such interval
     steady: Option<Arc<IntervalResponse>>,
+}
+
+impl Clone for Isolator {
+    fn clone(&self) -> Self {
+        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), resp: self.resp.clone(), steady: self.steady.clone() }
+    }
+    /// Reuses the history buffers (no allocation for a rollback into an existing copy).
+    fn clone_from(&mut self, src: &Self) {
+        self.st.clone_from(&src.st);
+        if !Arc::ptr_eq(&self.kernel, &src.kernel) {
+            self.kernel = src.kernel.clone();
+        }
+        self.resp.clone_from(&src.resp);
+        self.steady.clone_from(&src.steady);
+    }
 }
 
 impl PartialEq for Isolator {
