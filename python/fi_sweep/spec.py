@@ -1,0 +1,450 @@
+"""The sweep spec: reading, checking and expanding it into the list of runs.
+
+A spec is a JSON or TOML file (example: examples/sweeps/mc_steplike.json):
+
+    {
+      "fmu": "../../target/fmu/FractionalIsolator.fmu",      # optional, relative to the spec
+      "design": {
+        "method": "monte_carlo",          # "grid" | "latin_hypercube" | "monte_carlo"
+        "n": 200, "seed": 1,              # samples (lhs / monte_carlo) and their seed
+        "parameters": {                   # the swept FMU parameters (names from its modelDescription)
+          "k1": {"rel": 0.05},            # uniform on nominal (1 +- 0.05); nominal = the FMU start value
+          "alpha1": {"delta": 0.02},      # uniform on nominal +- 0.02
+          "c1": {"dist": "uniform", "low": 2e5, "high": 3e5},
+          "c2": {"dist": "normal", "mean": 1.6e5, "std": 4e3},   # or "rel_std": 0.025
+          "m": {"values": [0.40, 0.44]},  # grid values (for lhs / monte_carlo: uniform choice)
+          "k2": {"low": 1e6, "high": 2e6, "num": 5, "scale": "log"}   # grid only: lin/log spaced
+        },
+        "fixed": {"max_step": 1e-5}       # parameters set in every run
+      },
+      "inputs": [                         # every sample is run with every input
+        {"name": "step", "type": "steplike", "sleeve": "x1", "amplitude": 1e-3, "tc": 2e-3},
+        {"name": "res", "type": "sine", "sleeve": "x1", "amplitude": 2e-4, "frequency": 550,
+         "offset": 0.0},
+        {"name": "rig", "type": "csv", "path": "rig.csv"}          # columns t, x1, x2 (SI)
+      ],
+      "simulation": {"stop_time": 0.06, "step": 1e-5, "input_derivatives": true},
+      "metrics": {
+        "peak": ["F1", "F2"],             # max |F| over the run
+        "rms": ["F1", "F2"],              # sqrt(mean(F^2)) over the communication points
+        "at": {"times": [0.001, 0.005], "variables": ["F2"]},      # F at given times
+        "harmonic": {"variables": ["F1", "F2"], "settle": 0.01}    # sine inputs only
+      },
+      "timeseries": {"variables": ["F1", "F2"], "every": 10}       # optional second file
+    }
+
+Runs are numbered `run_id = sample * len(inputs) + input_index`; the samples are drawn here,
+on the client, from the seed (numpy's PCG64 for Monte Carlo, scipy's LatinHypercube), so a
+run's parameters do not depend on the workers. The step-like input is
+x = amplitude (1 - exp(-t / tc)) for t >= 0, the sine x = offset + amplitude sin(2 pi f t) for
+t >= 0 (the other sleeve stays at 0); the value before t = 0 is the value at t = 0 (0 for the
+step-like input). Every input becomes an fmpy table with one node per communication point
+t_k, placed 1e-9 h before it, with the signal's value at t_k: fmpy's input derivative at t_k
+is then the slope to t_{k+1}, so over each step the FMU sees the straight line between the
+samples at its two ends (see README "Using it from fmpy"). A CSV signal is linearly
+interpolated at the communication points and must cover 0..stop_time.
+"""
+
+import hashlib
+import itertools
+import json
+import math
+import pathlib
+
+import numpy as np
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+DEFAULT_FMU = REPO / "target" / "fmu" / "FractionalIsolator.fmu"
+METHODS = ("grid", "latin_hypercube", "monte_carlo")
+INPUT_TYPES = ("steplike", "sine", "csv")
+NODE_SHIFT = 1e-9  # table nodes sit NODE_SHIFT * step before the communication points
+
+
+class SpecError(ValueError):
+    """A spec that cannot be run; the message says which entry and why."""
+
+
+def load_spec(path, fmu=None):
+    """Reads, checks and expands a spec file. `fmu` overrides the spec's FMU path."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise SpecError(f"cannot read the spec {path}: {e.strerror}") from None
+    if path.suffix.lower() == ".toml":
+        import tomllib
+
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise SpecError(f"{path}: not valid TOML: {e}") from None
+    else:
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise SpecError(f"{path}: not valid JSON: {e}") from None
+    return Plan(raw, path.parent, fmu=fmu, name=path.stem)
+
+
+def _number(where, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise SpecError(f"{where}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _keys(where, d, allowed):
+    if not isinstance(d, dict):
+        raise SpecError(f"{where}: expected an object, got {d!r}")
+    extra = sorted(set(d) - set(allowed))
+    if extra:
+        raise SpecError(f"{where}: unknown key(s) {', '.join(extra)} (allowed: {', '.join(allowed)})")
+
+
+def _read_model(fmu_bytes):
+    """Parameters {name: (type, start)} and output names of the FMU's modelDescription."""
+    import io
+
+    from fmpy.model_description import read_model_description
+
+    md = read_model_description(io.BytesIO(fmu_bytes), validate=False)
+    params, outputs = {}, []
+    for v in md.modelVariables:
+        if v.causality == "parameter":
+            params[v.name] = (v.type, v.start)
+        elif v.causality == "output":
+            outputs.append(v.name)
+    return params, outputs
+
+
+class Plan:
+    """A checked spec: the FMU bytes, the input tables, the runs and the result columns."""
+
+    def __init__(self, raw, base_dir, fmu=None, name="sweep"):
+        _keys("spec", raw, ("fmu", "design", "inputs", "simulation", "metrics", "timeseries",
+                            "plot", "description"))
+        self.name = name
+        self.base_dir = pathlib.Path(base_dir)
+        self.raw = raw
+        fmu_path = pathlib.Path(fmu) if fmu else (
+            self.base_dir / raw["fmu"] if "fmu" in raw else DEFAULT_FMU)
+        if not fmu_path.is_file():
+            hint = " (build it with scripts/build-fmu)" if fmu_path == DEFAULT_FMU else ""
+            raise SpecError(f"FMU {fmu_path} not found{hint}")
+        self.fmu_path = fmu_path
+        self.fmu_bytes = fmu_path.read_bytes()
+        self.fmu_sha = hashlib.sha256(self.fmu_bytes).hexdigest()
+        try:
+            self.fmu_params, self.fmu_outputs = _read_model(self.fmu_bytes)
+        except Exception as e:  # noqa: BLE001 - any failure here means "not an FMU we can read"
+            raise SpecError(f"{fmu_path}: cannot read its modelDescription.xml: {e}") from None
+
+        self._simulation(raw.get("simulation", {}))
+        self._design(raw.get("design"))
+        self._inputs(raw.get("inputs"))
+        self._metrics(raw.get("metrics", {"peak": ["F1", "F2"], "rms": ["F1", "F2"]}))
+        self._timeseries(raw.get("timeseries"))
+        self.plot = raw.get("plot", {})
+        self.runs = [
+            {"run_id": s * len(self.inputs) + j, "sample": s, "input": inp,
+             "params": dict(zip(self.param_names, row))}
+            for s, row in enumerate(self.samples)
+            for j, inp in enumerate(self.inputs)
+        ]
+        ident = {
+            "design": raw.get("design"), "simulation": self.simulation,
+            "metrics": self.metrics, "timeseries": self.timeseries,
+            "inputs": {k: v["sha"] for k, v in self.inputs.items()}, "fmu": self.fmu_sha,
+        }
+        self.identity = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+    # -- sections -----------------------------------------------------------------------
+
+    def _simulation(self, s):
+        _keys("simulation", s, ("stop_time", "step", "input_derivatives"))
+        stop = _number("simulation.stop_time", s.get("stop_time", 0.06))
+        h = _number("simulation.step", s.get("step", 1e-5))
+        if not (stop > 0 and h > 0):
+            raise SpecError("simulation: stop_time and step must be > 0")
+        n = round(stop / h)
+        if abs(n * h - stop) > 1e-9 * stop:
+            raise SpecError(f"simulation: stop_time {stop} is not a whole number of steps {h}")
+        deriv = s.get("input_derivatives", True)
+        if not isinstance(deriv, bool):
+            raise SpecError("simulation.input_derivatives: expected true or false")
+        self.simulation = {"stop_time": stop, "step": h, "n_steps": n, "input_derivatives": deriv}
+
+    def _param(self, name):
+        if name not in self.fmu_params:
+            raise SpecError(f"design: {name!r} is not a parameter of the FMU "
+                            f"(its parameters: {', '.join(self.fmu_params)})")
+        return self.fmu_params[name]
+
+    def _nominal(self, where, name, d):
+        if "nominal" in d:
+            return _number(f"{where}.nominal", d["nominal"])
+        typ, start = self._param(name)
+        if start is None:
+            raise SpecError(f"{where}: the FMU gives no start value for {name}; state a nominal")
+        return float(start)
+
+    def _design(self, d):
+        if d is None:
+            raise SpecError("spec: no 'design' (the parameter set of the sweep)")
+        _keys("design", d, ("method", "n", "seed", "parameters", "fixed"))
+        method = d.get("method", "grid")
+        if method not in METHODS:
+            raise SpecError(f"design.method: {method!r} is not one of {', '.join(METHODS)}")
+        params = d.get("parameters", {})
+        _keys("design.parameters", params, list(self.fmu_params))
+        fixed = d.get("fixed", {})
+        _keys("design.fixed", fixed, list(self.fmu_params))
+        both = sorted(set(params) & set(fixed))
+        if both:
+            raise SpecError(f"design: {', '.join(both)} both swept and fixed")
+        self.method = method
+        self.swept = list(params)
+        self.fixed = {k: self._cast(k, _number(f"design.fixed.{k}", v)) for k, v in fixed.items()}
+        self.param_names = self.swept + list(self.fixed)
+        if method == "grid":
+            axes = [self._grid_axis(k, v) for k, v in params.items()]
+            rows = list(itertools.product(*axes)) if axes else [()]
+        else:
+            n = d.get("n")
+            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+                raise SpecError(f"design.n: {method} needs a number of samples n >= 1")
+            seed = d.get("seed")
+            if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+                raise SpecError(f"design.seed: {method} needs an integer seed >= 0")
+            dims = len(params)
+            if method == "monte_carlo":
+                u = np.random.default_rng(seed).random((n, dims))
+            else:
+                from scipy.stats import qmc
+
+                u = qmc.LatinHypercube(d=max(dims, 1), rng=np.random.default_rng(seed)).random(n)
+            maps = [self._sampler(k, v) for k, v in params.items()]
+            rows = [tuple(f(u[i, j]) for j, f in enumerate(maps)) for i in range(n)]
+        self.samples = [tuple(self._cast(k, v) for k, v in zip(self.swept, r))
+                        + tuple(self.fixed.values()) for r in rows]
+
+    def _cast(self, name, v):
+        typ, _ = self._param(name)
+        if typ in ("Integer", "Enumeration"):
+            if float(v) != int(v):
+                raise SpecError(f"design: {name} is an {typ} parameter, got {v}")
+            return int(v)
+        if typ == "Boolean":
+            return bool(v)
+        return float(v)
+
+    def _grid_axis(self, name, d):
+        where = f"design.parameters.{name}"
+        self._param(name)
+        if "values" in d:
+            _keys(where, d, ("values",))
+            vals = d["values"]
+            if not isinstance(vals, list) or not vals:
+                raise SpecError(f"{where}.values: expected a non-empty list")
+            return [_number(f"{where}.values", v) for v in vals]
+        _keys(where, d, ("low", "high", "num", "scale", "rel", "delta", "nominal"))
+        lo, hi = self._bounds(where, name, d)
+        num = d.get("num")
+        if not isinstance(num, int) or num < 1:
+            raise SpecError(f"{where}: a grid axis needs 'values' or low/high (or rel/delta) and num >= 1")
+        scale = d.get("scale", "linear")
+        if scale == "log":
+            if lo <= 0:
+                raise SpecError(f"{where}: a log axis needs low > 0")
+            return list(np.geomspace(lo, hi, num))
+        if scale != "linear":
+            raise SpecError(f"{where}.scale: 'linear' or 'log', got {scale!r}")
+        return list(np.linspace(lo, hi, num))
+
+    def _bounds(self, where, name, d):
+        if "rel" in d:
+            nom, r = self._nominal(where, name, d), _number(f"{where}.rel", d["rel"])
+            lo, hi = nom * (1 - r), nom * (1 + r)
+        elif "delta" in d:
+            nom, dd = self._nominal(where, name, d), _number(f"{where}.delta", d["delta"])
+            lo, hi = nom - dd, nom + dd
+        elif "low" in d and "high" in d:
+            lo, hi = _number(f"{where}.low", d["low"]), _number(f"{where}.high", d["high"])
+        else:
+            raise SpecError(f"{where}: give low and high, or rel (relative) or delta (absolute) "
+                            "around the nominal")
+        if not lo <= hi:
+            raise SpecError(f"{where}: low {lo} > high {hi}")
+        return lo, hi
+
+    def _sampler(self, name, d):
+        """u in [0, 1) -> value: the inverse CDF of the stated distribution."""
+        where = f"design.parameters.{name}"
+        self._param(name)
+        dist = d.get("dist", "values" if "values" in d else "uniform")
+        if dist == "values":
+            _keys(where, d, ("dist", "values"))
+            vals = [_number(f"{where}.values", v) for v in d.get("values") or []]
+            if not vals:
+                raise SpecError(f"{where}.values: expected a non-empty list")
+            return lambda u: vals[min(int(u * len(vals)), len(vals) - 1)]
+        if dist == "uniform":
+            _keys(where, d, ("dist", "low", "high", "rel", "delta", "nominal"))
+            lo, hi = self._bounds(where, name, d)
+            return lambda u: lo + u * (hi - lo)
+        if dist == "normal":
+            from scipy.special import ndtri
+
+            _keys(where, d, ("dist", "mean", "std", "rel_std", "nominal"))
+            mean = _number(f"{where}.mean", d["mean"]) if "mean" in d else self._nominal(where, name, d)
+            if "std" in d:
+                std = _number(f"{where}.std", d["std"])
+            elif "rel_std" in d:
+                std = abs(mean) * _number(f"{where}.rel_std", d["rel_std"])
+            else:
+                raise SpecError(f"{where}: a normal distribution needs std or rel_std")
+            return lambda u: mean + std * float(ndtri(u)) if u > 0 else mean - 8 * std
+        raise SpecError(f"{where}.dist: 'uniform', 'normal' or 'values', got {dist!r}")
+
+    def _inputs(self, lst):
+        if not isinstance(lst, list) or not lst:
+            raise SpecError("spec: 'inputs' must be a non-empty list of input signals")
+        h, n = self.simulation["step"], self.simulation["n_steps"]
+        tk = np.arange(n + 2) * h  # communication points (one past the end for the last slope)
+        self.inputs = {}
+        for i, e in enumerate(lst):
+            where = f"inputs[{i}]"
+            if not isinstance(e, dict):
+                raise SpecError(f"{where}: expected an object")
+            typ = e.get("type")
+            name = e.get("name", f"{typ}{i}")
+            if not isinstance(name, str) or not name or name in self.inputs:
+                raise SpecError(f"{where}.name: a unique non-empty name is needed")
+            info = {"type": typ}
+            if typ in ("steplike", "sine"):
+                allowed = ("name", "type", "sleeve", "amplitude") + (
+                    ("tc",) if typ == "steplike" else ("frequency", "offset"))
+                _keys(where, e, allowed)
+                sleeve = e.get("sleeve", "x1")
+                if sleeve not in ("x1", "x2"):
+                    raise SpecError(f"{where}.sleeve: 'x1' or 'x2', got {sleeve!r}")
+                amp = _number(f"{where}.amplitude", e.get("amplitude", 1e-3))
+                x = np.zeros((2, n + 2))
+                if typ == "steplike":
+                    tc = _number(f"{where}.tc", e.get("tc", 2e-3))
+                    if tc <= 0:
+                        raise SpecError(f"{where}.tc: must be > 0")
+                    xs = amp * -np.expm1(-tk / tc)
+                else:
+                    f = _number(f"{where}.frequency", e.get("frequency"))
+                    if f <= 0:
+                        raise SpecError(f"{where}.frequency: must be > 0")
+                    off = _number(f"{where}.offset", e.get("offset", 0.0))
+                    xs = off + amp * np.sin(2 * np.pi * f * tk)
+                    info.update(frequency=f, amplitude=amp, sleeve=sleeve, offset=off)
+                x[0 if sleeve == "x1" else 1] = xs
+            elif typ == "csv":
+                _keys(where, e, ("name", "type", "path"))
+                x = self._csv(where, e.get("path"), tk)
+            else:
+                raise SpecError(f"{where}.type: one of {', '.join(INPUT_TYPES)}, got {typ!r}")
+            table = np.zeros(n + 3, dtype=[("time", float), ("x1", float), ("x2", float)])
+            table["time"][0] = -h
+            table["time"][1:] = tk - NODE_SHIFT * h
+            table["x1"][0], table["x2"][0] = x[0, 0], x[1, 0]
+            table["x1"][1:], table["x2"][1:] = x[0], x[1]
+            info["table"] = table
+            info["sha"] = hashlib.sha256(table.tobytes()).hexdigest()
+            self.inputs[name] = info
+
+    def _csv(self, where, p, tk):
+        if not isinstance(p, str):
+            raise SpecError(f"{where}.path: the CSV file (columns t, x1, x2) is needed")
+        path = self.base_dir / p
+        try:
+            try:
+                data = np.loadtxt(path, delimiter=",", ndmin=2)
+            except ValueError:  # a header line
+                data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except (OSError, ValueError) as e:
+            raise SpecError(f"{where}: cannot read {path}: {e}") from None
+        if data.shape[1] < 3 or len(data) < 2:
+            raise SpecError(f"{where}: {path} needs columns t, x1, x2 and at least 2 rows")
+        t = data[:, 0]
+        if not np.all(np.diff(t) > 0):
+            raise SpecError(f"{where}: {path}: times must increase strictly")
+        stop = self.simulation["stop_time"]
+        if t[0] > 0 or t[-1] < stop * (1 - 1e-12):
+            raise SpecError(f"{where}: {path} covers {t[0]}..{t[-1]} s, the sweep needs 0..{stop} s")
+        return np.vstack([np.interp(tk, t, data[:, 1]), np.interp(tk, t, data[:, 2])])
+
+    def _metrics(self, m):
+        _keys("metrics", m, ("peak", "rms", "at", "harmonic"))
+        outs = self.fmu_outputs
+
+        def variables(where, v):
+            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                raise SpecError(f"{where}: expected a list of output names")
+            bad = [x for x in v if x not in outs]
+            if bad:
+                raise SpecError(f"{where}: {', '.join(bad)} not outputs of the FMU ({', '.join(outs)})")
+            return v
+
+        met = {"peak": variables("metrics.peak", m.get("peak", [])),
+               "rms": variables("metrics.rms", m.get("rms", [])), "at": None, "harmonic": None}
+        if "at" in m:
+            _keys("metrics.at", m["at"], ("times", "variables"))
+            times = [_number("metrics.at.times", t) for t in m["at"].get("times", [])]
+            stop = self.simulation["stop_time"]
+            if not times or any(t < 0 or t > stop for t in times):
+                raise SpecError(f"metrics.at.times: a non-empty list of times in 0..{stop}")
+            met["at"] = {"times": times,
+                         "variables": variables("metrics.at.variables", m["at"].get("variables", ["F1", "F2"]))}
+        if "harmonic" in m:
+            hm = m["harmonic"]
+            _keys("metrics.harmonic", hm, ("variables", "settle"))
+            if not any(i["type"] == "sine" for i in self.inputs.values()):
+                raise SpecError("metrics.harmonic: needs a sine input")
+            settle = _number("metrics.harmonic.settle", hm.get("settle", self.simulation["stop_time"] / 2))
+            met["harmonic"] = {"variables": variables("metrics.harmonic.variables", hm.get("variables", ["F1", "F2"])),
+                               "settle": settle}
+            for name, i in self.inputs.items():
+                if i["type"] == "sine" and (self.simulation["stop_time"] - settle) * i["frequency"] < 1:
+                    raise SpecError(f"metrics.harmonic: input {name} has less than one period after "
+                                    f"settle = {settle} s")
+        self.metrics = met
+        cols = [f"peak_{v}" for v in met["peak"]] + [f"rms_{v}" for v in met["rms"]]
+        if met["at"]:
+            cols += [f"{v}_at_{t:g}" for t in met["at"]["times"] for v in met["at"]["variables"]]
+        if met["harmonic"]:
+            for v in met["harmonic"]["variables"]:
+                cols += [f"amp_{v}", f"phase_{v}_deg"]
+        if not cols:
+            raise SpecError("metrics: no metric asked for")
+        self.metric_columns = cols
+
+    def _timeseries(self, ts):
+        if not ts:
+            self.timeseries = None
+            return
+        _keys("timeseries", ts, ("variables", "every"))
+        v = ts.get("variables", ["F1", "F2"])
+        bad = [x for x in v if x not in self.fmu_outputs]
+        if bad:
+            raise SpecError(f"timeseries.variables: {', '.join(bad)} not outputs of the FMU")
+        every = ts.get("every", 1)
+        if not isinstance(every, int) or every < 1:
+            raise SpecError("timeseries.every: an integer >= 1 (keep every n-th communication point)")
+        self.timeseries = {"variables": v, "every": every}
+
+    # -- what the workers get -------------------------------------------------------------
+
+    def task_config(self):
+        """The part of the plan every run needs (shipped once per worker with the FMU)."""
+        return {
+            "simulation": self.simulation, "metrics": self.metrics, "timeseries": self.timeseries,
+            "inputs": {k: {kk: vv for kk, vv in v.items() if kk != "sha"} for k, v in self.inputs.items()},
+            "outputs": sorted(set(self.metrics["peak"]) | set(self.metrics["rms"])
+                              | set((self.metrics["at"] or {}).get("variables", []))
+                              | set((self.metrics["harmonic"] or {}).get("variables", []))
+                              | set((self.timeseries or {}).get("variables", []))),
+        }

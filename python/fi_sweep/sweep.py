@@ -1,0 +1,187 @@
+"""Running a sweep: on Dask distributed (`run_sweep`) or one run after the other (`run_serial`).
+
+`run_sweep` starts a dask.distributed LocalCluster with one single-threaded worker process
+per core (or attaches to an existing cluster by its scheduler address), ships this package
+and the FMU to the workers (an UploadFile plugin and `worker.FmuPlugin`: nothing assumes a
+shared filesystem), submits the runs that the output directory does not hold yet (a bounded
+window of tasks in flight, so a sweep of a million runs does not flood the scheduler),
+stores each result as it arrives (`store.ResultStore`) and shows a progress bar (runs done,
+failed, rate, time left). A worker that dies costs only its runs in flight: the scheduler
+reruns them elsewhere. A run that fails inside the FMU is recorded as failed and the sweep
+goes on. Ctrl-C (or a crash) loses nothing that had arrived; the same command resumes.
+"""
+
+import os
+import pathlib
+import tempfile
+import time
+import zipfile
+
+from .spec import REPO
+from .store import ResultStore
+
+PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
+
+
+def _code_zip(directory):
+    """This package plus scripts/fmpy_compat.py as one zip for Dask's UploadFile plugin."""
+    path = os.path.join(directory, "fi_sweep_code.zip")
+    with zipfile.ZipFile(path, "w") as z:
+        for p in sorted(PACKAGE_DIR.glob("*.py")):
+            z.write(p, f"fi_sweep/{p.name}")
+        compat = REPO / "scripts" / "fmpy_compat.py"
+        if compat.exists():
+            z.write(compat, "fmpy_compat.py")
+        else:  # installed without the repository: take the module we import
+            import fmpy_compat
+
+            z.write(fmpy_compat.__file__, "fmpy_compat.py")
+    return path
+
+
+class _Progress:
+    def __init__(self, total, initial, enabled):
+        self.failed = 0
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True,
+                            smoothing=0.1, desc="sweep")
+
+    def update(self, row):
+        self.failed += row["status"] != "ok"
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"failed {self.failed}", refresh=False)
+            self.bar.update(1)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _finish(store, plan, out_dir, plot):
+    store.close()
+    if plot:
+        from .plot import summary_plot
+
+        return summary_plot(plan, out_dir)
+    return []
+
+
+def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on_result=None):
+    """The same runs one after the other in this process, without Dask (the reference the
+    tests compare the distributed sweep with, and `--serial` for debugging)."""
+    from .worker import Runner, extract_fmu
+
+    store = ResultStore(out_dir, plan)
+    done = store.done_ids(retry_failed)
+    todo = [r for r in plan.runs if r["run_id"] not in done]
+    bar = _Progress(len(plan.runs), len(plan.runs) - len(todo), progress)
+    t0 = time.perf_counter()
+    try:
+        with tempfile.TemporaryDirectory(prefix="fi-sweep-") as tmp:
+            runner = Runner(os.path.join(tmp, "fmu"), extract_fmu(plan.fmu_bytes, os.path.join(tmp, "fmu")),
+                            plan.task_config())
+            for run in todo:
+                row, ts = runner.run(run)
+                store.add(row, ts)
+                bar.update(row)
+                if on_result:
+                    on_result(row)
+    finally:
+        bar.close()
+        figures = _finish(store, plan, out_dir, plot)
+    return {"runs": len(plan.runs), "skipped": len(plan.runs) - len(todo), "ran": len(todo),
+            "failed": sum(r["status"] != "ok" for r in store.rows.values()), "lost": 0,
+            "wall_s": time.perf_counter() - t0, "workers": 1, "figures": figures}
+
+
+def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot=True,
+              retry_failed=False, on_result=None, window=None, cluster_timeout="30s"):
+    """Runs the missing runs of `plan` on Dask and stores them in `out_dir`.
+
+    scheduler: "tcp://host:port" of an existing cluster; None starts a LocalCluster with
+    `n_workers` (default: one per core) single-threaded worker processes for this sweep.
+    on_result(row) is called in the client after each stored result (tests use it).
+    Returns a summary dict (runs, skipped, ran, failed, lost, wall_s, workers, figures)."""
+    from distributed import Client, LocalCluster, as_completed
+    from distributed.diagnostics.plugin import UploadFile
+
+    from .worker import FmuPlugin, run_task
+
+    store = ResultStore(out_dir, plan)
+    done = store.done_ids(retry_failed)
+    todo = [r for r in plan.runs if r["run_id"] not in done]
+    summary = {"runs": len(plan.runs), "skipped": len(plan.runs) - len(todo), "ran": 0,
+               "failed": 0, "lost": 0, "wall_s": 0.0, "workers": 0, "figures": []}
+    if not todo:
+        store.close()
+        summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
+        summary["figures"] = _finish(store, plan, out_dir, plot) if plot else []
+        return summary
+
+    cluster = client = None
+    bar = None
+    futures = set()
+    t0 = time.perf_counter()
+    try:
+        if scheduler:
+            client = Client(scheduler, timeout=cluster_timeout)
+        else:
+            import logging
+
+            cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                                   processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+        with tempfile.TemporaryDirectory(prefix="fi-sweep-code-") as tmp:
+            client.register_plugin(UploadFile(_code_zip(tmp)))
+        plugin = FmuPlugin(plan.identity, plan.fmu_bytes, plan.task_config())
+        client.register_plugin(plugin)
+        threads = sum(client.nthreads().values()) or 1
+        summary["workers"] = len(client.nthreads())
+        window = window or max(16, 4 * threads)
+        bar = _Progress(len(plan.runs), summary["skipped"], progress)
+        pending = iter(todo)
+        tag = plan.identity[:12]
+
+        def submit():
+            run = next(pending, None)
+            if run is None:
+                return None
+            f = client.submit(run_task, plugin.name, run, key=f"fi-sweep-{tag}-run-{run['run_id']}",
+                              pure=False)
+            futures.add(f)
+            return f
+
+        ac = as_completed([f for f in (submit() for _ in range(window)) if f is not None])
+        for f in ac:
+            futures.discard(f)
+            if f.status == "finished":
+                row, ts = f.result()
+                store.add(row, ts)
+                bar.update(row)
+                summary["ran"] += 1
+                if on_result:
+                    on_result(row)
+            else:  # the scheduler gave up on it (e.g. KilledWorker after repeated deaths)
+                summary["lost"] += 1
+                err = f.exception()
+                print(f"sweep: {f.key} not done ({type(err).__name__}: {err}); it stays "
+                      "missing and the next start of the same sweep runs it")
+            nf = submit()
+            if nf is not None:
+                ac.add(nf)
+    finally:
+        if bar is not None:
+            bar.close()
+        if client is not None and futures:
+            client.cancel(list(futures))
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        summary["wall_s"] = time.perf_counter() - t0
+        summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
+        summary["figures"] = _finish(store, plan, out_dir, plot)
+    return summary
