@@ -21,6 +21,7 @@ import json
 import math
 import os
 import pathlib
+import shutil
 import time
 
 import pyarrow as pa
@@ -103,11 +104,13 @@ class ResultStore:
             pq.write_table(pa.table(cols), tmp)
             os.replace(tmp, parts / f"{row['run_id']}.parquet")
         clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+        # in memory first: a Ctrl-C anywhere below still has the row in the final flush
+        # (which empties the journal, so nothing may be in the journal that is not here)
+        self.rows[row["run_id"]] = clean
+        self._dirty = True
         self._journal.write(json.dumps({"identity": self.plan.identity, "row": clean}) + "\n")
         self._journal.flush()
         os.fsync(self._journal.fileno())
-        self.rows[row["run_id"]] = clean
-        self._dirty = True
         if time.monotonic() - self._last_flush > self.flush_every_s:
             self.flush()
 
@@ -126,6 +129,8 @@ class ResultStore:
         self._dirty = False
 
     def close(self):
+        if self._journal.closed:
+            return
         self.flush()
         self._journal.close()
         if self.plan.timeseries:
@@ -150,6 +155,4 @@ class ResultStore:
         tmp = self.dir / (TIMESERIES + ".tmp")
         pq.write_table(table, tmp, row_group_size=1 << 20)
         os.replace(tmp, ts_file)
-        for p in parts:
-            p.unlink()
-        parts_dir.rmdir()
+        shutil.rmtree(parts_dir)  # the merged parts and any torn .tmp of a killed sweep

@@ -13,7 +13,9 @@ goes on. Ctrl-C (or a crash) loses nothing that had arrived; the same command re
 
 import os
 import pathlib
+import signal
 import tempfile
+import threading
 import time
 import zipfile
 
@@ -61,7 +63,7 @@ class _Progress:
 
 
 def _finish(store, plan, out_dir, plot):
-    store.close()
+    store.close()  # (idempotent)
     if plot:
         from .plot import summary_plot
 
@@ -91,7 +93,8 @@ def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on
                     on_result(row)
     finally:
         bar.close()
-        figures = _finish(store, plan, out_dir, plot)
+        store.close()
+    figures = _finish(store, plan, out_dir, plot)
     return {"runs": len(plan.runs), "skipped": len(plan.runs) - len(todo), "ran": len(todo),
             "failed": sum(r["status"] != "ok" for r in store.rows.values()), "lost": 0,
             "wall_s": time.perf_counter() - t0, "workers": 1, "figures": figures}
@@ -108,7 +111,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     from distributed import Client, LocalCluster, as_completed
     from distributed.diagnostics.plugin import UploadFile
 
-    from .worker import FmuPlugin, run_task
+    from .worker import FmuPlugin, task_function
 
     store = ResultStore(out_dir, plan)
     done = store.done_ids(retry_failed)
@@ -116,14 +119,14 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     summary = {"runs": len(plan.runs), "skipped": len(plan.runs) - len(todo), "ran": 0,
                "failed": 0, "lost": 0, "wall_s": 0.0, "workers": 0, "figures": []}
     if not todo:
-        store.close()
         summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
-        summary["figures"] = _finish(store, plan, out_dir, plot) if plot else []
+        summary["figures"] = _finish(store, plan, out_dir, plot)
         return summary
 
     cluster = client = None
     bar = None
     futures = set()
+    completed = False
     t0 = time.perf_counter()
     try:
         if scheduler:
@@ -131,8 +134,17 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         else:
             import logging
 
-            cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                                   processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+            # the worker processes inherit an ignored SIGINT: Ctrl-C reaches this process (which
+            # stores what has arrived and stops the cluster), not the workers' every traceback
+            main = threading.current_thread() is threading.main_thread()
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+            try:
+                cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
+            finally:
+                if main:
+                    signal.signal(signal.SIGINT, old)
             client = Client(cluster)
         with tempfile.TemporaryDirectory(prefix="fi-sweep-code-") as tmp:
             client.register_plugin(UploadFile(_code_zip(tmp)))
@@ -144,6 +156,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         bar = _Progress(len(plan.runs), summary["skipped"], progress)
         pending = iter(todo)
         tag = plan.identity[:12]
+        run_task = task_function()
 
         def submit():
             run = next(pending, None)
@@ -172,16 +185,21 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
             nf = submit()
             if nf is not None:
                 ac.add(nf)
-    finally:
+        completed = True
+    finally:  # also on Ctrl-C or an error: store what has arrived, stop what we started
         if bar is not None:
             bar.close()
-        if client is not None and futures:
-            client.cancel(list(futures))
-        if client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
-        summary["wall_s"] = time.perf_counter() - t0
-        summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
-        summary["figures"] = _finish(store, plan, out_dir, plot)
+        store.close()
+        try:
+            if client is not None and futures:
+                client.cancel(list(futures))
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close()
+        except Exception:  # noqa: BLE001 - a cluster already gone (Ctrl-C reaches the workers too)
+            pass
+    summary["wall_s"] = time.perf_counter() - t0
+    summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
+    summary["figures"] = _finish(store, plan, out_dir, plot) if completed else []
     return summary

@@ -62,6 +62,7 @@ class Runner:
         self.md = model_description
         self.config = config
         self.where = f"{socket.gethostname()}:{os.getpid()}"
+        self.runs = 0  # runs done with this extraction
 
     def run(self, run):
         """-> (row, timeseries or None) for run {run_id, sample, input, params}."""
@@ -99,6 +100,7 @@ class Runner:
             row["message"] = f"{text} ({type(e).__name__}: {e})" if text else f"{type(e).__name__}: {e}"
         row["wall_s"] = time.perf_counter() - t0
         row["worker"] = self.where
+        self.runs += 1
         return row, ts
 
 
@@ -151,18 +153,26 @@ class FmuPlugin(WorkerPlugin):
         self.fmu_bytes = fmu_bytes
         self.config = config
         self.runner = None
+        self.extractions = 0
 
     def setup(self, worker):
         directory = os.path.join(worker.local_directory, self.name)
         self.runner = Runner(directory, extract_fmu(self.fmu_bytes, directory), self.config)
+        self.extractions += 1
 
     def teardown(self, worker):
         if self.runner is not None:
             shutil.rmtree(self.runner.dir, ignore_errors=True)
 
 
-def run_task(plugin_name, run):
-    """The Dask task of one run: the worker's extracted FMU does it."""
-    from distributed import get_worker
+def task_function():
+    """The Dask task of one run: the worker's extracted FMU does it. Made by a factory so
+    that cloudpickle ships the function by value: the scheduler deserializes task graphs,
+    and it has no copy of this package (only the workers get it)."""
 
-    return get_worker().plugins[plugin_name].runner.run(run)
+    def fi_sweep_run(plugin_name, run):
+        from distributed import get_worker
+
+        return get_worker().plugins[plugin_name].runner.run(run)
+
+    return fi_sweep_run
