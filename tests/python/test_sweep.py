@@ -297,7 +297,8 @@ def test_command_line(spec_path, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "4 runs (0 already done, 4 run now, on 1 workers), 0 failed" in r.stdout
     assert (tmp_path / "o" / "summary_step.png").exists()
-    bad = subprocess.run([str(REPO / "scripts" / "sweep"), str(tmp_path / "nope.json")],
+    bad = subprocess.run([sys.executable, "-m", "fi_sweep", str(tmp_path / "nope.json")],
+                         env=dict(os.environ, PYTHONPATH=str(REPO / "python")),
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "cannot read the spec" in bad.stderr
 
