@@ -17,6 +17,7 @@ def summary_plot(plan, out_dir, metrics=None):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     out_dir = pathlib.Path(out_dir)
     table = pq.read_table(out_dir / RESULTS).to_pydict()
@@ -48,6 +49,9 @@ def summary_plot(plan, out_dir, metrics=None):
                     xs = np.array([x.min(), x.max()])
                     ax.plot(xs, icpt + slope * xs, "r-", lw=0.8)
                 ax.grid(True, alpha=0.3)
+                ax.xaxis.set_major_locator(MaxNLocator(3))
+                ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3), useOffset=False)
+                ax.xaxis.get_offset_text().set_fontsize(7)
                 ax.tick_params(labelsize=7)
                 if r == len(cols) - 1:
                     ax.set_xlabel(p, fontsize=8)

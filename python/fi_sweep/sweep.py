@@ -107,7 +107,8 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     scheduler: "tcp://host:port" of an existing cluster; None starts a LocalCluster with
     `n_workers` (default: one per core) single-threaded worker processes for this sweep.
     on_result(row) is called in the client after each stored result (tests use it).
-    Returns a summary dict (runs, skipped, ran, failed, lost, wall_s, workers, figures)."""
+    Returns a summary dict (runs, skipped, ran, failed, lost, wall_s, workers, figures, and
+    startup_s: cluster start and shipping, run_s: first submission to last result)."""
     from distributed import Client, LocalCluster, as_completed
     from distributed.diagnostics.plugin import UploadFile
 
@@ -150,6 +151,8 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
             client.register_plugin(UploadFile(_code_zip(tmp)))
         plugin = FmuPlugin(plan.identity, plan.fmu_bytes, plan.task_config())
         client.register_plugin(plugin)
+        t_submit = time.perf_counter()
+        summary["startup_s"] = t_submit - t0
         threads = sum(client.nthreads().values()) or 1
         summary["workers"] = len(client.nthreads())
         window = window or max(16, 4 * threads)
@@ -185,6 +188,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
             nf = submit()
             if nf is not None:
                 ac.add(nf)
+        summary["run_s"] = time.perf_counter() - t_submit
         completed = True
     finally:  # also on Ctrl-C or an error: store what has arrived, stop what we started
         if bar is not None:
