@@ -175,6 +175,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
             futures.discard(f)
             if f.status == "finished":
                 row, ts = f.result()
+                f.release()  # done with it: a worker dying now must not make Dask recompute it
                 store.add(row, ts)
                 bar.update(row)
                 summary["ran"] += 1

@@ -307,7 +307,8 @@ def test_command_line(spec_path, tmp_path):
 def dask_cluster(tmp_path):
     """`dask scheduler` and two `dask worker` processes (no nanny: a killed worker stays
     dead) on localhost, in their own directories and without this repository on their
-    Python path: the sweep must ship its code and the FMU itself. Killed whatever happens."""
+    Python path: the sweep must ship its code and the FMU itself. `start_worker` adds one.
+    Every process is killed at the end, whatever happens."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     procs = []
 
@@ -318,6 +319,10 @@ def dask_cluster(tmp_path):
                              stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         procs.append(p)
         return p
+
+    def start_worker(address, name):
+        return start(["worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                      "--name", name, "--local-directory", str(tmp_path / name)], tmp_path / name)
 
     try:
         sched_file = tmp_path / "scheduler" / "scheduler.json"
@@ -331,14 +336,13 @@ def dask_cluster(tmp_path):
             time.sleep(0.1)
         time.sleep(0.1)
         address = json.loads(sched_file.read_text())["address"]
-        workers = [start(["worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                          "--name", f"w{i}", "--local-directory", str(tmp_path / f"w{i}")],
-                         tmp_path / f"w{i}") for i in range(2)]
+        workers = [start_worker(address, f"w{i}") for i in range(2)]
         from distributed import Client
 
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
-        yield {"address": address, "workers": workers}
+        yield {"address": address, "workers": workers,
+               "start_worker": lambda name: start_worker(address, name)}
     finally:
         for p in procs:
             if p.poll() is None:
@@ -348,34 +352,65 @@ def dask_cluster(tmp_path):
 
 def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_reference, tmp_path):
     """Point 2 + 4 + 6: --scheduler to a real multi-process cluster; one of its two workers
-    is killed (SIGKILL) after the 4th result, while it holds runs in flight. The sweep is
-    complete, nothing is lost or done twice, and it equals the one-by-one runs bit for bit;
-    the surviving worker extracted the FMU once and did every one of its runs with it."""
+    is killed (SIGKILL) after the 4th result, while it holds runs in flight, and a new worker
+    joins. The sweep is complete, nothing is lost or done twice, and it equals the one-by-one
+    runs bit for bit; each worker extracted the FMU once and did all its runs with it (the
+    late one got the code and the FMU from the plugins too)."""
     from distributed import Client
 
     victim, survivor = dask_cluster["workers"]
-    seen = []
+    seen, late = [], []
 
     def on_result(row):
         seen.append(row["worker"])
         if len(seen) == 4:
             os.killpg(victim.pid, signal.SIGKILL)
             victim.wait()
+            late.append(dask_cluster["start_worker"]("w2"))
+            with Client(dask_cluster["address"], timeout="30s") as c:
+                c.wait_for_workers(2, timeout=60)  # (the submission waits meanwhile)
 
     s = run_sweep(load_spec(spec_path), tmp_path / "out", scheduler=dask_cluster["address"],
-                  progress=False, plot=False, on_result=on_result)
+                  progress=False, plot=False, on_result=on_result, window=4)
     assert victim.returncode == -signal.SIGKILL, (s, seen)
     assert (s["ran"], s["lost"], s["failed"], s["workers"]) == (24, 0, 0, 2)
     got = pq.read_table(tmp_path / "out" / "results.parquet")
     assert comparable(got).equals(comparable(serial_reference["table"]))
     by = got["worker"].to_pylist()
-    v, w = (f"{os.uname().nodename}:{p.pid}" for p in (victim, survivor))
-    assert set(by) == {v, w}, by  # both worked; after the kill only the survivor
-    assert set(seen[4:]) == {w}
+    v, w, n = (f"{os.uname().nodename}:{p.pid}" for p in (victim, survivor, late[0]))
+    assert set(by) == {v, w, n}, by  # all three worked; after the kill not the victim
+    assert v not in seen[4:]
     with Client(dask_cluster["address"], timeout="30s") as c:
         info = c.run(lambda dask_worker: (
+            os.getpid(),
             [(p.extractions, p.runner.runs) for k, p in dask_worker.plugins.items() if k.startswith("fi-sweep-")],
             sys.modules["fi_sweep"].__file__))
-    (plugins, code), = info.values()
-    assert plugins == [(1, by.count(w))]
-    assert "fi_sweep_code.zip" in code  # imported from what the sweep uploaded
+    assert len(info) == 2
+    for pid, plugins, code in info.values():
+        assert plugins == [(1, by.count(f"{os.uname().nodename}:{pid}"))]
+        assert "fi_sweep_code.zip" in code  # imported from what the sweep uploaded
+
+
+def test_toml_spec_equals_json(fmu_path, tmp_path):
+    toml = f'''
+fmu = "{fmu_path}"
+[design]
+method = "monte_carlo"
+n = 5
+seed = 3
+[design.parameters]
+k1 = {{ rel = 0.05 }}
+alpha2 = {{ dist = "normal", mean = 0.15, std = 0.01 }}
+[[inputs]]
+name = "step"
+type = "steplike"
+[simulation]
+stop_time = 0.01
+step = 1e-5
+'''
+    (tmp_path / "s.toml").write_text(toml)
+    spec = {"fmu": fmu_path, "design": {"method": "monte_carlo", "n": 5, "seed": 3, "parameters": {
+        "k1": {"rel": 0.05}, "alpha2": {"dist": "normal", "mean": 0.15, "std": 0.01}}},
+        "inputs": [{"name": "step", "type": "steplike"}], "simulation": {"stop_time": 0.01, "step": 1e-5}}
+    a, b = load_spec(tmp_path / "s.toml"), load_spec(write_spec(tmp_path / "s.json", spec))
+    assert a.runs == b.runs and a.identity == b.identity
