@@ -17,6 +17,7 @@ import signal
 import tempfile
 import threading
 import time
+import uuid
 import zipfile
 
 from .spec import REPO
@@ -124,7 +125,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         summary["figures"] = _finish(store, plan, out_dir, plot)
         return summary
 
-    cluster = client = None
+    cluster = client = plugin = None
     bar = None
     futures = set()
     completed = False
@@ -135,8 +136,9 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         else:
             import logging
 
-            # the worker processes inherit an ignored SIGINT: Ctrl-C reaches this process (which
-            # stores what has arrived and stops the cluster), not the workers' every traceback
+            # the worker processes inherit an ignored SIGINT: Ctrl-C in a terminal then stops
+            # only this process, which stores what has arrived and closes the cluster (else
+            # every worker would die on its own with a traceback)
             main = threading.current_thread() is threading.main_thread()
             old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
             try:
@@ -158,7 +160,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         window = window or max(16, 4 * threads)
         bar = _Progress(len(plan.runs), summary["skipped"], progress)
         pending = iter(todo)
-        tag = plan.identity[:12]
+        tag = f"{plan.identity[:12]}-{uuid.uuid4().hex[:6]}"  # unique per start of the sweep
         run_task = task_function()
 
         def submit():
@@ -198,6 +200,8 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         try:
             if client is not None and futures:
                 client.cancel(list(futures))
+            if client is not None and cluster is None and plugin is not None:
+                client.unregister_worker_plugin(plugin.name)  # a shared cluster: free FMU copies
             if client is not None:
                 client.close()
             if cluster is not None:

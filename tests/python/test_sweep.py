@@ -342,7 +342,8 @@ def dask_cluster(tmp_path):
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
         yield {"address": address, "workers": workers,
-               "start_worker": lambda name: start_worker(address, name)}
+               "start_worker": lambda name: start_worker(address, name),
+               "dirs": [tmp_path / f"w{i}" for i in range(3)]}
     finally:
         for p in procs:
             if p.poll() is None:
@@ -354,8 +355,8 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     """Point 2 + 4 + 6: --scheduler to a real multi-process cluster; one of its two workers
     is killed (SIGKILL) after the 4th result, while it holds runs in flight, and a new worker
     joins. The sweep is complete, nothing is lost or done twice, and it equals the one-by-one
-    runs bit for bit; each worker extracted the FMU once and did all its runs with it (the
-    late one got the code and the FMU from the plugins too)."""
+    runs bit for bit; each worker extracted the FMU once for all its runs (the late one got
+    the code and the FMU from the plugins too), and the sweep removed its plugin at the end."""
     from distributed import Client
 
     victim, survivor = dask_cluster["workers"]
@@ -380,15 +381,21 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     v, w, n = (f"{os.uname().nodename}:{p.pid}" for p in (victim, survivor, late[0]))
     assert set(by) == {v, w, n}, by  # all three worked; after the kill not the victim
     assert v not in seen[4:]
+    # each worker set the FMU plugin up (extracted the FMU) once, imported the code the
+    # sweep uploaded, and the plugin was removed from the cluster at the end (teardown:
+    # the extracted copies are gone)
     with Client(dask_cluster["address"], timeout="30s") as c:
         info = c.run(lambda dask_worker: (
-            os.getpid(),
-            [(p.extractions, p.runner.runs) for k, p in dask_worker.plugins.items() if k.startswith("fi-sweep-")],
+            sorted(k for k in dask_worker.plugins if k.startswith("fi-sweep-")),
+            [str(p) for p in pathlib.Path(dask_worker.local_directory).glob("fi-sweep-*")],
             sys.modules["fi_sweep"].__file__))
     assert len(info) == 2
-    for pid, plugins, code in info.values():
-        assert plugins == [(1, by.count(f"{os.uname().nodename}:{pid}"))]
-        assert "fi_sweep_code.zip" in code  # imported from what the sweep uploaded
+    for plugins, extracted, code in info.values():
+        assert plugins == [] and extracted == []
+        assert "fi_sweep_code.zip" in code
+    for d in dask_cluster["dirs"]:
+        setups = (d / "log.txt").read_text().count("Starting Worker plugin fi-sweep-")
+        assert setups == 1, d
 
 
 def test_toml_spec_equals_json(fmu_path, tmp_path):
