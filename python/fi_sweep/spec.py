@@ -30,7 +30,9 @@ A spec is a JSON or TOML file (example: examples/sweeps/mc_steplike.json):
         "at": {"times": [0.001, 0.005], "variables": ["F2"]},      # F at given times
         "harmonic": {"variables": ["F1", "F2"], "settle": 0.01}    # sine inputs only
       },
-      "timeseries": {"variables": ["F1", "F2"], "every": 10}       # optional second file
+      "timeseries": {"variables": ["F1", "F2"], "every": 10},      # optional second file
+      "plot": {"metrics": ["peak_F2", "F2_at_0.001"]},             # optional: the plot's rows
+      "description": "free text"
     }
 
 Runs are numbered `run_id = sample * len(inputs) + input_index`; the samples are drawn here,

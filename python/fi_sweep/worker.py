@@ -108,8 +108,9 @@ def metrics(r, cfg, inp):
     """The metrics of one run from fmpy's result `r` (outputs at the communication points
     t_k = k h, k = 0..n). RMS is over those points; F at a time is interpolated linearly
     between them; the harmonic amplitude and phase are the least-squares fit
-    F = a sin(w t) + b cos(w t) + c over the whole periods after `settle` (phase relative to
-    the input's sine, degrees in (-180, 180])."""
+    F = a sin(w t) + b cos(w t) + c over the whole periods (to the nearest step) that end at
+    the stop time and start after `settle` (phase relative to the input's sine, degrees in
+    (-180, 180]). Sums are numpy's pairwise sums (no BLAS threads): bit-identical anywhere."""
     met, sim = cfg["metrics"], cfg["simulation"]
     out = {}
     for v in met["peak"]:
