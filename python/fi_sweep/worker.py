@@ -110,14 +110,16 @@ def metrics(r, cfg, inp):
     between them; the harmonic amplitude and phase are the least-squares fit
     F = a sin(w t) + b cos(w t) + c over the whole periods (to the nearest step) that end at
     the stop time and start after `settle` (phase relative to the input's sine, degrees in
-    (-180, 180]). Sums are numpy's pairwise sums (no BLAS threads): bit-identical anywhere."""
+    (-180, 180]). Sums are math.fsum (correctly rounded) and sin/cos those of the C library,
+    not numpy's CPU-dependent SIMD reductions and kernels: the metrics of a run are the same
+    bits on every worker of a platform."""
     met, sim = cfg["metrics"], cfg["simulation"]
     out = {}
     for v in met["peak"]:
         out[f"peak_{v}"] = float(np.max(np.abs(r[v])))
     for v in met["rms"]:
         x = np.asarray(r[v], dtype=float)
-        out[f"rms_{v}"] = float(np.sqrt(np.mean(x * x)))
+        out[f"rms_{v}"] = math.sqrt(math.fsum(x * x) / len(x))
     tk = np.arange(sim["n_steps"] + 1) * sim["step"]
     if met["at"]:
         for t in met["at"]["times"]:
@@ -137,13 +139,29 @@ def harmonic(tk, x, inp, settle, sim):
     k0 = n - round(periods / f / h)
     t, y = tk[k0:n], x[k0:n]
     w = 2 * np.pi * f
-    basis = [np.sin(w * t), np.cos(w * t), np.ones_like(t)]
-    gram = np.array([[np.sum(p * q) for q in basis] for p in basis])
-    rhs = np.array([np.sum(p * y) for p in basis])
-    a, b, _ = np.linalg.solve(gram, rhs)
+    basis = [np.array([math.sin(w * v) for v in t]), np.array([math.cos(w * v) for v in t]),
+             np.ones_like(t)]
+    gram = [[math.fsum(p * q) for q in basis] for p in basis]
+    rhs = [math.fsum(p * y) for p in basis]
+    a, b, _ = _solve3(gram, rhs)
     phase = math.degrees(math.atan2(b, a)) + (180.0 if inp["amplitude"] < 0 else 0.0)
     phase = (phase + 180.0) % 360.0 - 180.0
     return float(math.hypot(a, b)), float(180.0 if phase == -180.0 else phase)
+
+
+def _solve3(m, r):
+    """Cramer's rule for a 3x3 system in Python floats (no LAPACK kernel that may differ,
+    e.g. by fused multiply-adds, from one CPU to the next). The Gram matrix here is well
+    conditioned (sin, cos and 1 over whole periods are nearly orthogonal)."""
+
+    def det(a):
+        return (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+                - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+                + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+
+    d = det(m)
+    cols = [[[r[i] if j == k else m[i][j] for j in range(3)] for i in range(3)] for k in range(3)]
+    return [det(c) / d for c in cols]
 
 
 class FmuPlugin(WorkerPlugin):
