@@ -1,6 +1,7 @@
 """Summary plot of a sweep, written next to its results: each metric (rows) against each
-swept parameter (columns), and for Monte Carlo / Latin hypercube sweeps the distribution of
-each metric (last column, histogram with mean and 5 / 95 % quantiles). One figure per input
+swept parameter (columns; for a grid one line per level of the other parameters, else the
+runs and their least-squares line), and for Monte Carlo / Latin hypercube sweeps the
+distribution of each metric (last column, histogram with mean and 5 / 95 % quantiles). One figure per input
 signal (`summary.png`, or `summary_<input>.png` when the sweep has several); failed runs are
 left out and counted in the title."""
 
@@ -43,11 +44,21 @@ def summary_plot(plan, out_dir, metrics=None):
             for c, p in enumerate(params):
                 x = np.array(table[p], dtype=float)[sel]
                 ax = axes[r, c]
-                ax.plot(x, y, ".", ms=3, alpha=0.7)
-                if len(x) > 2 and np.ptp(x) > 0:  # least-squares line: the sensitivity
-                    slope, icpt = np.polyfit(x, y, 1)
-                    xs = np.array([x.min(), x.max()])
-                    ax.plot(xs, icpt + slope * xs, "r-", lw=0.8)
+                others = [np.array(table[q], dtype=float)[sel] for q in params if q != p]
+                groups = sorted(set(zip(*others))) if others else [()]
+                if not hist and len(groups) <= 12:
+                    # a grid: one line per level of the other parameters (main effect and
+                    # interactions at a glance)
+                    for g in groups:
+                        k = np.all([o == v for o, v in zip(others, g)], axis=0) if g else slice(None)
+                        order = np.argsort(x[k])
+                        ax.plot(x[k][order], y[k][order], ".-", ms=4, lw=0.8)
+                else:
+                    ax.plot(x, y, ".", ms=3, alpha=0.7)
+                    if len(x) > 2 and np.ptp(x) > 0:  # least-squares line: the sensitivity
+                        slope, icpt = np.polyfit(x, y, 1)
+                        xs = np.array([x.min(), x.max()])
+                        ax.plot(xs, icpt + slope * xs, "r-", lw=0.8)
                 ax.grid(True, alpha=0.3)
                 ax.xaxis.set_major_locator(MaxNLocator(3))
                 ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 3), useOffset=False)
