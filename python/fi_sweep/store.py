@@ -46,6 +46,9 @@ class ResultStore:
         self._journal = open(self.dir / JOURNAL, "a")
         self._last_flush = time.monotonic()
         self._dirty = False
+        if self._journal.tell() > 0:  # left by a stopped sweep (maybe with a torn last line,
+            self._dirty = True        # which new lines must not be appended to): fold it in now
+            self.flush()
 
     def _schema(self, plan):
         fields = [pa.field("run_id", pa.int64()), pa.field("sample", pa.int64()),

@@ -421,3 +421,27 @@ step = 1e-5
         "inputs": [{"name": "step", "type": "steplike"}], "simulation": {"stop_time": 0.01, "step": 1e-5}}
     a, b = load_spec(tmp_path / "s.toml"), load_spec(write_spec(tmp_path / "s.json", spec))
     assert a.runs == b.runs and a.identity == b.identity
+
+
+def test_store_reads_parquet_plus_journal_and_skips_a_torn_line(spec_path, serial_reference, tmp_path):
+    """What a `kill -9` can leave: results.parquet with the early runs, the journal with
+    later ones and half a line at its end. The next start holds the union, no torn run."""
+    from fi_sweep.store import ResultStore
+
+    plan = load_spec(spec_path)
+    rows = serial_reference["table"].to_pylist()
+    out = tmp_path / "out"
+    store = ResultStore(out, plan)
+    for r in rows[:5]:
+        store.add(r)
+    store.flush()  # runs 0-4 in the Parquet file
+    for r in rows[5:9]:
+        store.add(r)  # runs 5-8 only in the journal
+    store._journal.write(json.dumps({"identity": plan.identity, "row": rows[9]})[:40])
+    store._journal.flush()
+    again = ResultStore(out, plan)
+    assert sorted(again.rows) == list(range(9))
+    assert [again.rows[i] for i in range(9)] == rows[:9]
+    again.add(rows[9])  # and killed again before any flush: run 9 is in the journal, readable
+    third = ResultStore(out, plan)
+    assert [third.rows[i] for i in range(10)] == rows[:10]
