@@ -67,6 +67,7 @@ class Runner:
     def run(self, run):
         """-> (row, timeseries or None) for run {run_id, sample, input, params}."""
         from fmpy import simulate_fmu
+        from fmpy.simulation import instantiate_fmu
 
         cfg, sim = self.config, self.config["simulation"]
         inp = cfg["inputs"][run["input"]]
@@ -80,11 +81,15 @@ class Runner:
         row = {"run_id": run["run_id"], "sample": run["sample"], "input": run["input"], **run["params"]}
         ts = None
         t0 = time.perf_counter()
+        fmu = None
         try:
-            r = simulate_fmu(self.dir, validate=False, model_description=self.md,
+            # our own instance (fmpy's simulate_fmu does not free its instance when a call
+            # fails): freed below whatever happens, so failed runs leak nothing
+            fmu = instantiate_fmu(self.dir, self.md, "CoSimulation", logger=logger)
+            r = simulate_fmu(self.dir, validate=False, model_description=self.md, fmu_instance=fmu,
                              start_time=0.0, stop_time=sim["stop_time"], output_interval=sim["step"],
                              input=inp["table"], set_input_derivatives=sim["input_derivatives"],
-                             start_values=dict(run["params"]), output=cfg["outputs"], logger=logger)
+                             start_values=dict(run["params"]), output=cfg["outputs"])
             if len(r) != sim["n_steps"] + 1:
                 raise RuntimeError(f"the FMU returned {len(r)} points, expected {sim['n_steps'] + 1}")
             row.update(metrics(r, cfg, inp))
@@ -98,6 +103,9 @@ class Runner:
             text = "; ".join(messages)
             row["status"] = "failed"
             row["message"] = f"{text} ({type(e).__name__}: {e})" if text else f"{type(e).__name__}: {e}"
+        finally:
+            if fmu is not None:
+                fmu.freeInstance()
         row["wall_s"] = time.perf_counter() - t0
         row["worker"] = self.where
         self.runs += 1
