@@ -53,7 +53,7 @@ def main(argv=None):
     except OSError as e:  # e.g. no scheduler at the address
         print(f"sweep: {e}", file=sys.stderr)
         return 1
-    where = f", on {s['workers']} workers" if s["workers"] else ""
+    where = f", on {s['workers']} worker{'s' if s['workers'] != 1 else ''}" if s["workers"] else ""
     lost = f", {s['lost']} lost (run the same command again)" if s["lost"] else ""
     print(f"sweep: {s['runs']} runs ({s['skipped']} already done, {s['ran']} run now{where}), "
           f"{s['failed']} failed{lost}, {s['wall_s']:.1f} s -> {out / 'results.parquet'}")

@@ -295,7 +295,7 @@ def test_command_line(spec_path, tmp_path):
     r = subprocess.run([str(REPO / "scripts" / "sweep"), str(path), "--out", str(tmp_path / "o"),
                         "--workers", "1", "--no-progress"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "4 runs (0 already done, 4 run now, on 1 workers), 0 failed" in r.stdout
+    assert "4 runs (0 already done, 4 run now, on 1 worker), 0 failed" in r.stdout
     assert (tmp_path / "o" / "summary_step.png").exists()
     bad = subprocess.run([sys.executable, "-m", "fi_sweep", str(tmp_path / "nope.json")],
                          env=dict(os.environ, PYTHONPATH=str(REPO / "python")),
