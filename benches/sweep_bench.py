@@ -12,12 +12,16 @@ steps of 1e-5 s each), the overhead per run beyond the simulation itself, and th
   reported apart; rate = runs / (first submission .. last result stored);
 - overhead per run = N / rate - mean in-worker wall time of a run (what Dask, the transfer
   of the results and the storage add to each run on a busy worker);
-- speed-up = rate(2 workers) / rate(1 worker).
+- speed-up = rate(2 workers) / rate(1 worker);
+- CPU per run: the CPU time of the worker processes and of this client during the sweep,
+  per run, against the CPU time of the one-by-one simulation: the overhead in CPU, which
+  other load on the machine does not change (wall-clock figures it does).
 Timings depend on what else the machine runs: the load average is printed with them.
 """
 
 import argparse
 import json
+import logging
 import os
 import pathlib
 import statistics
@@ -28,9 +32,24 @@ import time
 REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "python"))
 
+import pyarrow.parquet as pq  # noqa: E402
+from distributed import Client, LocalCluster  # noqa: E402
+
 from fi_sweep.spec import Plan  # noqa: E402
 from fi_sweep.sweep import run_sweep  # noqa: E402
 from fi_sweep.worker import Runner, extract_fmu  # noqa: E402
+
+
+def _cpu(client):
+    """CPU seconds (user + system) used so far by the cluster's worker processes."""
+
+    def cpu():
+        import psutil
+
+        t = psutil.Process().cpu_times()
+        return t.user + t.system
+
+    return sum(client.run(cpu).values())
 
 
 def main():
@@ -51,28 +70,39 @@ def main():
         d = os.path.join(tmp, "fmu")
         runner = Runner(d, extract_fmu(plan.fmu_bytes, d), plan.task_config())
         runner.run(plan.runs[0])  # warm-up (imports, first dlopen)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         walls = [runner.run(r)[0]["wall_s"] for r in plan.runs]
         serial = time.perf_counter() - t0
+        sim_cpu = (time.process_time() - c0) / n
         sim = statistics.fmean(walls)
         print(f"simulation alone (one by one, no Dask): {serial:.2f} s, {n / serial:.2f} runs/s, "
-              f"{1e3 * sim:.1f} ms per run (median {1e3 * statistics.median(walls):.1f} ms)")
+              f"{1e3 * sim:.1f} ms per run (median {1e3 * statistics.median(walls):.1f} ms), "
+              f"CPU {1e3 * sim_cpu:.1f} ms per run")
 
         rates = {}
         for w in a.workers:
-            s = run_sweep(plan, os.path.join(tmp, f"out{w}"), n_workers=w, progress=False, plot=False)
+            t0 = time.perf_counter()
+            with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
+                              dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                    Client(cluster) as client:
+                t_cluster = time.perf_counter() - t0
+                cpu0 = _cpu(client)
+                me0 = time.process_time()
+                s = run_sweep(plan, os.path.join(tmp, f"out{w}"), scheduler=cluster.scheduler_address,
+                              progress=False, plot=False)
+                cpu = _cpu(client) - cpu0 + time.process_time() - me0
             assert s["ran"] == n and s["lost"] == 0 and s["failed"] == 0, s
-            import pyarrow.parquet as pq
-
             rows = pq.read_table(os.path.join(tmp, f"out{w}", "results.parquet")).to_pylist()
             in_worker = statistics.fmean(r["wall_s"] for r in rows)
             rate = n / s["run_s"]
             rates[w] = rate
             overhead = w / rate - in_worker
-            print(f"sweep, {w} worker(s): start-up {s['startup_s']:.2f} s, {s['run_s']:.2f} s for the runs, "
-                  f"{rate:.2f} runs/s; in-worker {1e3 * in_worker:.1f} ms per run, overhead "
-                  f"{1e3 * overhead:.1f} ms per run ({1e3 * (w / rate - sim):.1f} ms beyond the "
-                  f"one-by-one simulation); load average {os.getloadavg()[0]:.2f}")
+            print(f"sweep, {w} worker(s): cluster start {t_cluster:.2f} s + shipping "
+                  f"{s['startup_s']:.2f} s, {s['run_s']:.2f} s for the runs, {rate:.2f} runs/s; "
+                  f"in-worker {1e3 * in_worker:.1f} ms per run, overhead {1e3 * overhead:.1f} ms per run; "
+                  f"CPU (workers + client) {1e3 * cpu / n:.1f} ms per run, "
+                  f"{1e3 * (cpu / n - sim_cpu):.1f} ms beyond the one-by-one simulation's CPU; "
+                  f"load average {os.getloadavg()[0]:.2f}")
         if 1 in rates and 2 in rates:
             print(f"speed-up 2 workers / 1 worker: {rates[2] / rates[1]:.2f}")
 
