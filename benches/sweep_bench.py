@@ -13,15 +13,17 @@ steps of 1e-5 s each), the overhead per run beyond the simulation itself, and th
 - overhead per run = N / rate - mean in-worker wall time of a run (what Dask, the transfer
   of the results and the storage add to each run on a busy worker);
 - speed-up = rate(2 workers) / rate(1 worker);
-- CPU per run: the CPU time of the worker processes and of this client during the sweep,
-  per run, against the CPU time of the one-by-one simulation: the overhead in CPU, which
-  other load on the machine does not change (wall-clock figures it does).
+- CPU per run: in the runs themselves (cpu_s of the results: the worker process's CPU
+  while the run executes), in the rest of the worker processes (Dask), and in this process,
+  which holds the LocalCluster's scheduler and the client (submission, results, storage),
+  against the CPU time
+  of the one-by-one simulation: the overhead in CPU, which other load on the machine changes
+  much less than the wall-clock figures.
 Timings depend on what else the machine runs: the load average is printed with them.
 """
 
 import argparse
 import json
-import logging
 import os
 import pathlib
 import statistics
@@ -33,10 +35,10 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "python"))
 
 import pyarrow.parquet as pq  # noqa: E402
-from distributed import Client, LocalCluster  # noqa: E402
+from distributed import Client  # noqa: E402
 
 from fi_sweep.spec import Plan  # noqa: E402
-from fi_sweep.sweep import run_sweep  # noqa: E402
+from fi_sweep.sweep import local_cluster, run_sweep  # noqa: E402
 from fi_sweep.worker import Runner, extract_fmu  # noqa: E402
 
 
@@ -82,27 +84,27 @@ def main():
         rates = {}
         for w in a.workers:
             t0 = time.perf_counter()
-            with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                              dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-                    Client(cluster) as client:
+            with local_cluster(w) as cluster, Client(cluster) as client:
                 t_cluster = time.perf_counter() - t0
                 cpu0 = _cpu(client)
                 me0 = time.process_time()
                 s = run_sweep(plan, os.path.join(tmp, f"out{w}"), scheduler=cluster.scheduler_address,
                               progress=False, plot=False)
-                cpu = _cpu(client) - cpu0 + time.process_time() - me0
+                me = time.process_time() - me0
+                workers_cpu = _cpu(client) - cpu0
             assert s["ran"] == n and s["lost"] == 0 and s["failed"] == 0, s
             rows = pq.read_table(os.path.join(tmp, f"out{w}", "results.parquet")).to_pylist()
             in_worker = statistics.fmean(r["wall_s"] for r in rows)
+            run_cpu = statistics.fmean(r["cpu_s"] for r in rows)
             rate = n / s["run_s"]
             rates[w] = rate
             overhead = w / rate - in_worker
             print(f"sweep, {w} worker(s): cluster start {t_cluster:.2f} s + shipping "
                   f"{s['startup_s']:.2f} s, {s['run_s']:.2f} s for the runs, {rate:.2f} runs/s; "
                   f"in-worker {1e3 * in_worker:.1f} ms per run, overhead {1e3 * overhead:.1f} ms per run; "
-                  f"CPU (workers + client) {1e3 * cpu / n:.1f} ms per run, "
-                  f"{1e3 * (cpu / n - sim_cpu):.1f} ms beyond the one-by-one simulation's CPU; "
-                  f"load average {os.getloadavg()[0]:.2f}")
+                  f"CPU per run: {1e3 * run_cpu:.1f} ms in the runs, {1e3 * (workers_cpu / n - run_cpu):.1f} ms "
+                  f"more in the worker processes, {1e3 * me / n:.1f} ms in the scheduler + client process (one by one: "
+                  f"{1e3 * sim_cpu:.1f} ms); load average {os.getloadavg()[0]:.2f}")
         if 1 in rates and 2 in rates:
             print(f"speed-up 2 workers / 1 worker: {rates[2] / rates[1]:.2f}")
 

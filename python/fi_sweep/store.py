@@ -2,7 +2,8 @@
 
 An output directory holds
 - `results.parquet`: one row per finished run (run_id, sample, input, the parameters, the
-  metrics, status "ok" / "failed", message, wall_s, worker), sorted by run_id; its schema
+  metrics, status "ok" / "failed", message, wall_s and cpu_s of the run in its worker,
+  worker), sorted by run_id; its schema
   metadata carries the sweep's identity (spec, FMU and input data hashes) and the spec;
 - `journal.jsonl`: every result is appended here (one JSON line, flushed and fsync'd) the
   moment it arrives; `results.parquet` is rewritten from the results so far (atomically:
@@ -59,7 +60,8 @@ class ResultStore:
                                    else pa.bool_() if typ == "Boolean" else pa.float64()))
         fields += [pa.field(c, pa.float64()) for c in plan.metric_columns]
         fields += [pa.field("status", pa.string()), pa.field("message", pa.string()),
-                   pa.field("wall_s", pa.float64()), pa.field("worker", pa.string())]
+                   pa.field("wall_s", pa.float64()), pa.field("cpu_s", pa.float64()),
+                   pa.field("worker", pa.string())]
         meta = {"fi_sweep.identity": plan.identity, "fi_sweep.fmu_sha256": plan.fmu_sha,
                 "fi_sweep.spec": json.dumps(plan.raw), "fi_sweep.parameters": json.dumps(plan.param_names),
                 "fi_sweep.metrics": json.dumps(plan.metric_columns), "fi_sweep.method": plan.method}

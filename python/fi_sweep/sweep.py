@@ -25,6 +25,12 @@ from .store import ResultStore
 
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
 
+# Dask settings of the workers of the local cluster. The statistical profiler samples the
+# stack of the running task every 10 ms, taking the GIL from fmpy's Python master loop; off,
+# a run costs less CPU in a worker (see benches/sweep_bench.py). For workers of an existing
+# cluster set it where they start: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
 
 def _code_zip(directory):
     """This package plus scripts/fmpy_compat.py as one zip for Dask's UploadFile plugin."""
@@ -101,6 +107,18 @@ def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on
             "wall_s": time.perf_counter() - t0, "workers": 1, "figures": figures}
 
 
+def local_cluster(n_workers):
+    """The LocalCluster of a sweep: n single-threaded worker processes, no dashboard."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(WORKER_CONFIG):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None, silence_logs=logging.ERROR)
+
+
 def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot=True,
               retry_failed=False, on_result=None, window=None, cluster_timeout="30s"):
     """Runs the missing runs of `plan` on Dask and stores them in `out_dir`.
@@ -110,7 +128,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     on_result(row) is called in the client after each stored result (tests use it).
     Returns a summary dict (runs, skipped, ran, failed, lost, wall_s, workers, figures, and
     startup_s: cluster start and shipping, run_s: first submission to last result)."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     from distributed.diagnostics.plugin import UploadFile
 
     from .worker import FmuPlugin, task_function
@@ -134,17 +152,13 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         if scheduler:
             client = Client(scheduler, timeout=cluster_timeout)
         else:
-            import logging
-
             # the worker processes inherit an ignored SIGINT: Ctrl-C in a terminal then stops
             # only this process, which stores what has arrived and closes the cluster (else
             # every worker would die on its own with a traceback)
             main = threading.current_thread() is threading.main_thread()
             old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
             try:
-                cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1,
-                                       processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+                cluster = local_cluster(n_workers or os.cpu_count() or 1)
             finally:
                 if main:
                     signal.signal(signal.SIGINT, old)

@@ -80,7 +80,7 @@ class Runner:
 
         row = {"run_id": run["run_id"], "sample": run["sample"], "input": run["input"], **run["params"]}
         ts = None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fmu = None
         try:
             # our own instance (fmpy's simulate_fmu does not free its instance when a call
@@ -107,6 +107,7 @@ class Runner:
             if fmu is not None:
                 fmu.freeInstance()
         row["wall_s"] = time.perf_counter() - t0
+        row["cpu_s"] = time.process_time() - c0
         row["worker"] = self.where
         self.runs += 1
         return row, ts

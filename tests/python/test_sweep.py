@@ -50,7 +50,7 @@ def write_spec(path, spec):
 
 def comparable(table):
     """The columns that must be identical whatever ran them (not wall time, not worker)."""
-    return table.drop_columns(["wall_s", "worker"])
+    return table.drop_columns(["wall_s", "cpu_s", "worker"])
 
 
 def stored_ids(out):
