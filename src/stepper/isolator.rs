@@ -23,7 +23,7 @@
 //! uses the master's own samples and `outputs_with` is the true direct feedthrough. Grid
 //! times are `t0 + n h` from integers, so nothing accumulates.
 
-use super::interpolation::{lagrange, solve_small};
+use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
@@ -31,7 +31,7 @@ use super::weights::WeightRecursion;
 use crate::special::gamma;
 use crate::error::Error;
 use crate::params::Params;
-use crate::tolerances::GRID_SNAP;
+use crate::tolerances::{GRID_SNAP, GRID_SNAP_MAX, GRID_SNAP_TIME_REL};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -52,12 +52,23 @@ pub fn bdf_order(alpha: f64) -> usize {
 }
 /// Number of exact recent weights `L`.
 pub const RECENT: usize = 64;
-const _: () = assert!(RECENT % LANES == 0);
+const _: () = assert!(RECENT.is_multiple_of(LANES));
 /// Number of steps over which the starting correction is applied (it decays like n^{-1-a}).
 pub const CORRECTION_LEN: usize = 1024;
 
-/// Largest design horizon of the compressed memory [internal steps].
+/// Largest design horizon of the compressed memory [steps of max_step]: the far-history
+/// modes grow like the logarithm of the horizon (70 modes per element at 1e9 steps); 1e15
+/// keeps the trapezoid nodes in ln x inside the double range with room to spare.
 pub const MAX_HORIZON_STEPS: f64 = 1e15;
+
+/// Stability and resolution bound of the mass integration: `h omega_max <= STABLE_OMEGA_H`
+/// (Numerov is stable up to `(omega h)^2 < 6`; 1 keeps the stiffest discrete mode resolved,
+/// which the accuracy near kinks needs).
+pub const STABLE_OMEGA_H: f64 = 1.0;
+
+/// Largest number of internal steps per max_step (1e9: beyond, the parameters describe a
+/// mode faster than any double-precision time grid can follow).
+pub const MAX_SUBSTEPS: u64 = 1_000_000_000;
 
 /// Number of levels that get the start-up weights of the mass integration.
 pub const START_LEN: u64 = 16;
@@ -89,44 +100,74 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Checks the settings against the parameters: `max_step` finite and > 0 and inside the
-    /// stability/accuracy bound `h * omega_max <= 1`, where `omega_max^2 = (k1 + k2 +
-    /// sum ci (delta(-1)/h)^ai)/m` is the stiffest discrete mode (Numerov is stable up to
-    /// `(omega h)^2 < 6`); `horizon_steps` finite and >= 1e3.
+    /// Checks the settings: `max_step` finite and > 0, `horizon_steps` finite in
+    /// `[1e3, MAX_HORIZON_STEPS]`. Every valid parameter set runs with every valid
+    /// `max_step`: where the mass integration needs a shorter step, the stepper takes
+    /// [`Settings::substeps`] internal steps per `max_step`.
     pub fn validate(&self, p: &Params) -> Result<(), Error> {
         p.validate()?;
         let h = self.max_step;
         if !(h.is_finite() && h > 0.0) {
             return Err(Error::Setting { name: "max_step", value: h, allowed: "finite max_step > 0 [s]" });
         }
-        // delta_p(-1): the largest value of the BDF symbol on the unit circle
-        let d_nyq = |a: f64| -> f64 {
-            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
-        };
-        let w2 = (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m;
-        if !(w2 * h * h <= 1.0) {
-            return Err(Error::Setting {
-                name: "max_step",
-                value: h,
-                allowed: "max_step * omega_max <= 1 with omega_max^2 = (k1 + k2 + c1 (10.7/h)^alpha1 + c2 (10.7/h)^alpha2)/m (stability of the mass integration)",
-            });
-        }
         if !(self.horizon_steps.is_finite() && self.horizon_steps >= 1e3 && self.horizon_steps <= MAX_HORIZON_STEPS) {
             return Err(Error::Setting {
                 name: "horizon_steps",
                 value: self.horizon_steps,
-                allowed: "1e3 <= horizon_steps <= 1e15 (number of internal steps)",
+                allowed: "1e3 <= horizon_steps <= 1e15 (number of steps of max_step)",
             });
+        }
+        if !(h / self.substeps(p) as f64 > 0.0) {
+            return Err(Error::Setting { name: "max_step", value: h, allowed: "a step the internal grid can resolve" });
         }
         Ok(())
     }
+
+    /// Number of internal steps per `max_step`: the smallest `q` with
+    /// `(h omega_max)^2 <= STABLE_OMEGA_H^2` at `h = max_step / q`, where
+    /// `omega_max^2 = (k1 + k2 + sum_i c_i (delta_i(-1)/h)^a_i)/m` is the stiffest mode of the
+    /// discrete system (`delta_i(-1)` the BDF symbol at the Nyquist point, 25/3 for BDF4:
+    /// the largest `|s|` the convolution quadrature gives `s^a`). Numerov is stable for
+    /// `(omega h)^2 < 6`; the bound keeps a margin and the stiff mode resolved.
+    pub fn substeps(&self, p: &Params) -> u64 {
+        let d_nyq = |a: f64| -> f64 {
+            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
+        };
+        let omega_h2 = |h: f64| {
+            h * h * (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m
+        };
+        let lim = STABLE_OMEGA_H * STABLE_OMEGA_H;
+        let mut q = 1u64;
+        // omega_h2 grows at least like h^(2 - max a) > h^1: a geometric search, then exact
+        while !(omega_h2(self.max_step / q as f64) <= lim) && q < MAX_SUBSTEPS {
+            q = (q * 2).min(MAX_SUBSTEPS);
+        }
+        let mut lo = q / 2;
+        while lo + 1 < q {
+            let mid = (lo + q) / 2;
+            if omega_h2(self.max_step / mid as f64) <= lim {
+                q = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        q
+    }
+
+    /// The internal grid step: `max_step / substeps`.
+    pub fn internal_step(&self, p: &Params) -> f64 {
+        self.max_step / self.substeps(p) as f64
+    }
 }
 
-/// Sleeve displacements at the start of a step and their time derivatives.
+/// Sleeve displacements at the start of a step and their first and second time
+/// derivatives: over the step the inputs are the Taylor polynomial
+/// `x(t) = x + dx (t - t_s) + ddx (t - t_s)^2 / 2` (held inputs: `dx = ddx = 0`).
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct Input {
     pub x: [f64; 2],
     pub dx: [f64; 2],
+    pub ddx: [f64; 2],
 }
 
 /// Forces on the sleeves and displacement of the internal mass.
@@ -137,15 +178,25 @@ pub struct Outputs {
     pub y: f64,
 }
 
-/// Immutable tables of one fractional element.
+/// Immutable tables of one fractional element: they depend only on the order `a` and the
+/// design horizon, so instances with equal orders and horizons share them (`shared_kernel`).
 #[derive(Debug)]
 struct ElementKernel {
-    k: f64,
     a: f64,
     /// BDF order of the convolution quadrature (`bdf_order`)
     order: usize,
     /// `omega_0 ..= omega_L`
     w: Vec<f64>,
+    /// `2/Gamma(3-a) - 1/Gamma(2-a)`: the level-1 quadrature error on `(t/h)^2`
+    curv1: f64,
+    /// `omega_0 ..= omega_{MAX_CORRECTED_LEVELS}` (the interval responses)
+    w_long: Vec<f64>,
+    /// `E_1(m)`, m = 1..=CORRECTION_LEN: the quadrature's error on a kink `(t - t_k)_+` at
+    /// m steps after it, in units of `h^{1-a}` (see `Kink`)
+    kink_cq: Vec<f64>,
+    /// `R_m(1 - a)`, m = 1..=START_LEN: Numerov's residual on the acceleration
+    /// `((t - t_k)/h)^{1-a}` that a kink gives through the fractional element
+    kink_numerov: Vec<f64>,
     /// starting weights `(W_{n,1}, W_{n,2})` on `(v_1, v_2)` (n = 1..=CORRECTION_LEN at
     /// index n-1), dimensionless
     corr: Vec<[f64; 2]>,
@@ -158,27 +209,117 @@ struct ElementKernel {
 }
 
 impl ElementKernel {
-    fn new(k: f64, a: f64, horizon: f64) -> Self {
+    fn new(a: f64, horizon: f64) -> Self {
         let order = bdf_order(a);
         let mut rec = WeightRecursion::new(a, order);
-        rec.extend_to(RECENT.max(CORRECTION_LEN));
+        rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
         let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
         let modes = far_modes(a, order, RECENT, horizon);
         let mut far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
         let mut far_d: Vec<f64> = modes.iter().map(|m| -(-m.x).exp_m1()).collect();
         // pad to whole vector lanes with inert modes (N = v each step, weight 0)
-        while far_c.len() % LANES != 0 {
+        while !far_c.len().is_multiple_of(LANES) {
             far_c.push(0.0);
             far_d.push(1.0);
         }
-        ElementKernel { k, a, order, w: rec.w[..=RECENT].to_vec(), corr, far_c, far_d, simd: detect_simd() }
+        let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
+        let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a)).collect();
+        ElementKernel {
+            a,
+            order,
+            curv1: 2.0 / gamma(3.0 - a) - 1.0 / gamma(2.0 - a),
+            kink_cq,
+            kink_numerov,
+            w: rec.w[..=RECENT].to_vec(),
+            w_long: rec.w[..=MAX_CORRECTED_LEVELS].to_vec(),
+            corr,
+            far_c,
+            far_d,
+            simd: detect_simd(),
+        }
     }
+}
+
+/// `E_1(n) = n^{1-a}/Gamma(2-a) - sum_{m<n} omega_m (n-m)`: exact minus convolution
+/// quadrature of `D^a` on `v = t/h` at level n (units `h^{1-a}`; the first of Lubich's
+/// starting-weight errors, `starting_weights.rs`).
+fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
+    // sum_{m<n} omega_m (n - m) = n sum_{m<n} omega_m - sum_{m<n} m omega_m (running sums)
+    let (mut sa, mut sb) = (0.0, 0.0);
+    let g = gamma(2.0 - a);
+    (1..=len)
+        .map(|n| {
+            sa += w[n - 1];
+            sb += (n - 1) as f64 * w[n - 1];
+            (n as f64).powf(1.0 - a) / g - (n as f64 * sa - sb)
+        })
+        .collect()
+}
+
+/// Numerov's residual `R_n(b)` on `y = t^{b+2}/((b+1)(b+2))` (so `y'' = t^b`, units h) at
+/// level n after a kink at level 0, with `y = 0` before it: the exact second difference
+/// minus Numerov's weighted accelerations.
+fn numerov_residual(n: u64, b: f64) -> f64 {
+    let n = n as f64;
+    let pw = |x: f64, e: f64| if x > 0.0 { x.powf(e) } else { 0.0 };
+    let d = (b + 1.0) * (b + 2.0);
+    let exact = (pw(n, b + 2.0) - 2.0 * pw(n - 1.0, b + 2.0) + pw(n - 2.0, b + 2.0)) / d;
+    let numerov = (pw(n, b) + 10.0 * pw(n - 1.0, b) + pw(n - 2.0, b)) / 12.0;
+    exact - numerov
+}
+
+/// The tables for order `a` and design horizon `horizon` [internal steps], shared between
+/// all live instances that use the same pair (weights and modes are immutable; building them
+/// costs ~0.1 ms and ~13 kB per element). The cache holds weak references, so tables are
+/// freed with the last instance that uses them.
+type KernelCache = Vec<((u64, u64), std::sync::Weak<ElementKernel>)>;
+static KERNEL_CACHE: std::sync::Mutex<KernelCache> = std::sync::Mutex::new(Vec::new());
+
+fn kernel_cache() -> std::sync::MutexGuard<'static, KernelCache> {
+    // a poisoned lock only means another thread panicked while holding it; the cache is a
+    // plain list of weak references and stays consistent
+    KERNEL_CACHE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The orders of the element tables in the shared cache (for tests and diagnostics).
+pub fn cached_kernels() -> Vec<f64> {
+    kernel_cache().iter().map(|((a, _), _)| f64::from_bits(*a)).collect()
+}
+
+fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+    let key = (a.to_bits(), horizon.to_bits());
+    let mut cache = kernel_cache();
+    cache.retain(|(_, w)| w.strong_count() > 0);
+    if let Some(k) = cache.iter().find(|(k, _)| *k == key).and_then(|(_, w)| w.upgrade()) {
+        return k;
+    }
+    let k = Arc::new(ElementKernel::new(a, horizon));
+    cache.push((key, Arc::downgrade(&k)));
+    k
 }
 
 /// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
 #[derive(Debug)]
 struct Kernel {
-    el: [ElementKernel; 2],
+    el: [Arc<ElementKernel>; 2],
+}
+
+impl Drop for Kernel {
+    /// Tables that no other instance uses leave the cache with this instance, so nothing
+    /// outlives the last instance (a weak reference would keep the allocation alive).
+    fn drop(&mut self) {
+        let mut cache = kernel_cache();
+        cache.retain(|(_, w)| {
+            let mine = self.el.iter().any(|e| {
+                let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
+                std::ptr::eq(w.as_ptr(), Arc::as_ptr(e)) && Arc::strong_count(e) == own
+            });
+            !mine && w.strong_count() > 0
+        });
+        if cache.is_empty() {
+            *cache = Vec::new();
+        }
+    }
 }
 
 /// History of `v = u - u(t0)` for one element.
@@ -240,6 +381,29 @@ impl ElementMemory {
     }
 }
 
+/// What a level's solve needs besides its inputs: a copy of the state's fields, or (for
+/// `interval_response`) their changes.
+#[derive(Clone, Copy, Debug, Default)]
+struct LevelContext {
+    /// `sum_{j>=1} omega_{i,j} v_{i,level-j}`: the convolution of element i over the stored history
+    history: [f64; 2],
+    /// `v_i` at levels 1 and 2 (the values the starting weights act on)
+    v12: [[f64; 2]; 2],
+    /// `y_n, y_{n-1}`
+    y: [f64; 2],
+    /// `f_n, f_{n-1}` (f = F1 + F2)
+    f: [f64; 2],
+    /// f at level 1
+    f_first: f64,
+    /// `u_i(t0) = y0 - x_i(t0)`
+    u0: [f64; 2],
+    /// known parts from the kink corrections: added to `E_i`, and to Numerov's right side
+    kink_known: [f64; 2],
+    kink_mass: f64,
+    /// `x_i(t0) + x_i'(t0) h`: the inputs' line through the first step (level 1 only)
+    start_line: [f64; 2],
+}
+
 /// One solved grid level.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 struct Level {
@@ -250,8 +414,10 @@ struct Level {
     out: Outputs,
     /// d y / d x_i at this level (the level is affine in its inputs)
     dydx: [f64; 2],
-    /// k_i + alpha_i: d F_i / d (y - x_i)
+    /// `k_i + W_i` (spring plus the weight of the unknown in the quadrature): d F_i / d (y - x_i)
     kal: [f64; 2],
+    /// `-dF_i/dx_i` with y held: `kal_i`, plus the level-1 curvature term (`solve_level`)
+    kx: [f64; 2],
 }
 
 /// The serializable part of an [`Isolator`].
@@ -268,6 +434,10 @@ pub struct IsolatorState {
     start_shape: [[f64; 2]; 3],
     /// f at level 1
     f_first: f64,
+    /// internal steps per max_step (`Settings::substeps`)
+    substeps: u64,
+    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
+    start_line: [f64; 2],
     /// committed grid levels
     n: u64,
     /// current time (t0 + n h + offset, as the caller's communication points give it)
@@ -288,8 +458,91 @@ pub struct IsolatorState {
     /// continued along their derivatives; committed at the next step with the inputs the
     /// master gives for this instant (re-solved if they differ)
     pending: Option<Level>,
+    /// when the current time lies between grid nodes: the provisional level n+1 (solved with
+    /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
+    /// current time between nodes n and n+1; the current outputs are its dense output
+    between: Option<(Level, f64)>,
+    /// the last communication interval when it holds several internal levels: corrected to
+    /// the master's next sample by [`Isolator::correct_interval`]
+    interval: Option<Interval>,
+    /// the sample the current communication step started with, and its start time
+    last_input: Option<(f64, Input)>,
+    /// kinks of the inputs being corrected
+    kinks: [Kink; MAX_KINKS],
+    /// the slope jumps the input model had at the last node (kink or not)
+    prev_jump: Option<[f64; 2]>,
     mem: [ElementMemory; 2],
 }
+
+/// A communication interval of several internal levels that ends on a grid node (the
+/// pending level): its levels were solved with the inputs continued from the interval's
+/// start along the Taylor polynomial of the sample there, and they move with the master's
+/// value at the end (see [`Isolator::interval_response`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct Interval {
+    /// the last level before the interval (the interval holds levels n_start+1 ..= n+1)
+    n_start: u64,
+    /// start time of the interval and the master's sample there
+    t_a: f64,
+    input: Input,
+    /// the inputs at the end that the provisional levels assumed
+    x_end: [f64; 2],
+}
+
+/// The response of every level of an interval to a unit mismatch `e_c` of input c at its
+/// end (derived from the parameters, the grid and the interval's position; never serialized).
+#[derive(Clone, Debug, PartialEq)]
+struct IntervalResponse {
+    /// what it was computed for: number of levels, exponent of the input shape, and (for
+    /// intervals after the start-up, which all have the same response) None, else n_start
+    key: (usize, i32, Option<u64>),
+    /// per level j and input c: change of v_i (element i), of y, of f = F1 + F2 and of F_i
+    dv: Vec<[[f64; 2]; 2]>,
+    dy: Vec<[f64; 2]>,
+    df: Vec<[f64; 2]>,
+    dfo: Vec<[[f64; 2]; 2]>,
+    /// for intervals longer than the exact recent window: change of the far-history modes
+    /// (per element, per mode, per input) and of their sum `far`
+    dmodes: [Vec<[f64; 2]>; 2],
+    dfar: [[f64; 2]; 2],
+}
+
+/// A kink of the inputs at a grid node after the start: the master's slope for the step
+/// that starts there differs from the slope its input model had on the way in. The scheme
+/// is exact for inputs that are smooth on the grid; a slope jump `s_i` of input i at level k
+/// adds `(t - t_k)_+ s_i` to the input, which the convolution quadrature gets wrong by
+/// `c_i h^{1-a_i} E_1(m) s_i` at m steps after it and Numerov by its residual on the
+/// acceleration the kink gives (`(1/m) s_i (k_i (t - t_k) + c_i (t - t_k)^{1-a_i}/Gamma(2-a_i))`).
+/// Both are known, decay like `m^{-1-a}`, and are added to the levels after the kink
+/// (CORRECTION_LEN resp. START_LEN levels), so a kink leaves no error that persists.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+struct Kink {
+    /// the node of the kink (0: unused slot)
+    level: u64,
+    /// slope jump of each input [m/s]
+    slope: [f64; 2],
+}
+
+/// A slope jump is a kink when it is at least this fraction of the change of the slope over
+/// the step (smooth inputs: at most ~1/3, at an inflection point; a kink: ~1).
+pub const KINK_SLOPE_RATIO: f64 = 0.6;
+/// ... and when `|jump| H` is at least this fraction of the input's size (rounding noise).
+pub const KINK_MIN_REL: f64 = 1e-9;
+
+/// ... and at least this fraction of the slope on either side (a sine sampled with secant
+/// slopes has jumps of `omega H` of its slope: 0.035 at 550 Hz and 1e-5 s) ...
+pub const KINK_SLOPE_FRACTION: f64 = 0.25;
+/// ... and at least this many times the jump at the node before (secant-slope masters).
+pub const KINK_OUTLIER: f64 = 8.0;
+
+/// Number of kinks corrected at once (the newest are kept: a new kink replaces the oldest).
+pub const MAX_KINKS: usize = 4;
+
+/// Largest number of internal levels of one communication interval that are corrected to
+/// the master's next sample (communication steps up to 256 internal steps); longer intervals
+/// keep the Taylor continuation of the sample at their start. The response of an interval
+/// costs O(M^2) to build (once per length after the start-up) and O(M + modes) to apply.
+pub const MAX_CORRECTED_LEVELS: usize = 256;
 
 /// The stepper: parameters, settings and state of one bushing. A plain value: `Clone`,
 /// serde (`IsolatorState` plus tables rebuilt on load), deterministic.
@@ -298,6 +551,11 @@ pub struct IsolatorState {
 pub struct Isolator {
     st: IsolatorState,
     kernel: Arc<Kernel>,
+    /// the response of the interval `st.interval` (rebuilt from it on restore)
+    resp: Option<Arc<IntervalResponse>>,
+    /// the response of intervals after the start-up, which depends only on their length:
+    /// computed once, shared by every such interval
+    steady: Option<Arc<IntervalResponse>>,
 }
 
 impl PartialEq for Isolator {
@@ -314,26 +572,175 @@ impl From<Isolator> for IsolatorState {
 
 impl TryFrom<IsolatorState> for Isolator {
     type Error = Error;
-    fn try_from(st: IsolatorState) -> Result<Self, Error> {
+    /// A restored state is an input like any other: everything derived from the parameters
+    /// and settings is rebuilt (tables, `c_i h^{-a_i}`, substeps, the full-memory weights), the
+    /// rest is cross-checked (sizes, finiteness, the grid step against max_step, the time
+    /// against the grid, levels and indices in range), and an inconsistent state is refused
+    /// with the name of the field.
+    fn try_from(mut st: IsolatorState) -> Result<Self, Error> {
         st.settings.validate(&st.params)?;
         let kernel = Arc::new(build_kernel(&st.params, &st.settings));
-        let nm = kernel.el[0].far_c.len();
         for (m, k) in st.mem.iter().zip(&kernel.el) {
-            if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() || nm == 0 {
-                return Err(Error::Setting { name: "state", value: f64::NAN, allowed: "a state written by this version of the stepper" });
+            if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() {
+                return Err(bad_state("mem", f64::NAN, "ring, head and modes of the sizes this build uses"));
             }
         }
-        Ok(Isolator { st, kernel })
+        check_state(&mut st)?;
+        let mut iso = Isolator { st, kernel, resp: None, steady: None };
+        if let Some(iv) = iso.st.interval {
+            iso.resp = Some(iso.response_for(&iv));
+        }
+        Ok(iso)
     }
 }
 
 fn build_kernel(p: &Params, s: &Settings) -> Kernel {
-    Kernel {
-        el: [
-            ElementKernel::new(p.k1, p.alpha1, s.horizon_steps),
-            ElementKernel::new(p.k2, p.alpha2, s.horizon_steps),
-        ],
+    // the design horizon in internal steps: horizon_steps counts steps of max_step
+    let horizon = s.horizon_steps * s.substeps(p) as f64;
+    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)] }
+}
+
+fn bad_state(name: &'static str, value: f64, allowed: &'static str) -> Error {
+    Error::Setting { name, value, allowed }
+}
+
+/// The checks and rebuilds of a restored state (see `TryFrom<IsolatorState>`).
+fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
+    let p = st.params;
+    let s = st.settings;
+    // derived: rebuilt
+    st.substeps = s.substeps(&p);
+    let hb = s.max_step / st.substeps as f64;
+    if !(st.h.is_finite() && st.h <= hb * (1.0 + 1e-12) && st.h >= 0.5 * hb * (1.0 - 1e-12)) {
+        return Err(bad_state("state.h", st.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
     }
+    st.ch = [p.c1 * st.h.powf(-p.alpha1), p.c2 * st.h.powf(-p.alpha2)];
+    // finite, and far enough from overflow that the next step stays finite
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
+    let out = |o: &Outputs| [o.f1, o.f2, o.y];
+    let level = |l: &Level| {
+        let mut v = vec![l.y, l.out.f1, l.out.f2, l.out.y];
+        v.extend(l.x);
+        v.extend(l.v);
+        v.extend(l.dydx);
+        v.extend(l.kal);
+        v
+    };
+    let n_max = s.horizon_steps * st.substeps as f64;
+    if !(st.t0.is_finite() && st.t.is_finite() && (st.n as f64) <= n_max) {
+        return Err(bad_state("state.t", st.t, "finite times and at most the design horizon of committed levels"));
+    }
+    let tol = snap_tolerance(st.h, st.t) + 1e-12 * st.h;
+    let node = st.t0 + st.n as f64 * st.h;
+    if !(st.t >= node - tol && st.t <= node + st.h + tol) {
+        return Err(bad_state("state.t", st.t, "a time between the last committed grid node and the next one"));
+    }
+    let mut scalars = vec![st.f_first];
+    scalars.extend(st.start_line);
+    scalars.extend(st.start_shape.iter().flatten());
+    scalars.extend(st.x_now);
+    scalars.extend(st.u0);
+    scalars.extend(st.y);
+    scalars.extend(st.f);
+    for o in &st.outs {
+        scalars.extend(out(o));
+    }
+    scalars.extend(out(&st.cur));
+    if !finite(&scalars) {
+        return Err(bad_state("state", f64::NAN, "finite values in every field"));
+    }
+    if let Some(l) = &st.pending {
+        if !finite(&level(l)) {
+            return Err(bad_state("state.pending", f64::NAN, "finite values"));
+        }
+    }
+    if let Some((l, u)) = &st.between {
+        if !(finite(&level(l)) && *u > 0.0 && *u < 1.0) {
+            return Err(bad_state("state.between", *u, "finite values and a position in (0, 1)"));
+        }
+    }
+    if let Some(iv) = &st.interval {
+        let levels = st.n + 1 - iv.n_start.min(st.n + 1);
+        if !(st.pending.is_some() && iv.n_start <= st.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && finite(&iv.x_end) && iv.t_a.is_finite()) {
+            return Err(bad_state("state.interval", iv.n_start as f64, "an interval of 2..=MAX_CORRECTED_LEVELS levels ending at the pending level"));
+        }
+        let i = &iv.input;
+        if !finite(&[i.x, i.dx, i.ddx].concat()) {
+            return Err(bad_state("state.interval", f64::NAN, "finite inputs"));
+        }
+    }
+    if let Some((t, i)) = &st.last_input {
+        if !(t.is_finite() && finite(&[i.x, i.dx, i.ddx].concat())) {
+            return Err(bad_state("state.last_input", *t, "finite values"));
+        }
+    }
+    for k in &st.kinks {
+        if !(k.level <= st.n && finite(&k.slope)) {
+            return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
+        }
+    }
+    if let Some(j) = &st.prev_jump {
+        if !finite(j) {
+            return Err(bad_state("state.prev_jump", f64::NAN, "finite values"));
+        }
+    }
+    for (i, m) in st.mem.iter_mut().enumerate() {
+        if !(finite(&m.ring) && finite(&m.modes) && m.far.is_finite() && finite(&m.v12) && finite(&m.all)) {
+            return Err(bad_state("state.mem", f64::NAN, "finite history values"));
+        }
+        if m.ring[..RECENT] != m.ring[RECENT..] {
+            return Err(bad_state("state.mem", f64::NAN, "the two copies of the recent window equal"));
+        }
+        match s.memory {
+            Memory::Full => {
+                if m.all.len() as u64 != st.n {
+                    return Err(bad_state("state.mem", m.all.len() as f64, "one full-memory value per committed level"));
+                }
+                // derived: rebuilt
+                let a = if i == 0 { p.alpha1 } else { p.alpha2 };
+                let mut rec = WeightRecursion::new(a, bdf_order(a));
+                rec.extend_to((2 * m.all.len() + 2).max(RECENT));
+                m.all_w = rec.w;
+            }
+            Memory::Compressed => {
+                if !(m.all.is_empty() && m.all_w.is_empty()) {
+                    return Err(bad_state("state.mem", m.all.len() as f64, "no full-memory history with the compressed memory"));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The spring constant of element `i` (0: k1, 1: k2).
+fn spring(p: &Params, i: usize) -> f64 {
+    if i == 0 {
+        p.k1
+    } else {
+        p.k2
+    }
+}
+
+trait Damping {
+    fn c(&self, i: usize) -> f64;
+}
+impl Damping for Params {
+    /// The damping coefficient of element `i` (0: c1, 1: c2).
+    fn c(&self, i: usize) -> f64 {
+        if i == 0 {
+            self.c1
+        } else {
+            self.c2
+        }
+    }
+}
+
+/// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
+/// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
+/// (`GRID_SNAP_TIME_REL |t|`: `t += H` accumulated over many steps, `t0 + n H` at a large
+/// start time); capped at `GRID_SNAP_MAX h`, beyond which a point is genuinely between nodes.
+pub fn snap_tolerance(h: f64, t: f64) -> f64 {
+    (GRID_SNAP * h + GRID_SNAP_TIME_REL * t.abs()).min(GRID_SNAP_MAX * h)
 }
 
 fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
@@ -362,10 +769,12 @@ impl Isolator {
             params: *p,
             settings: *s,
             t0,
-            h: s.max_step,
+            h: s.internal_step(p),
             start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
             f_first: 0.0,
-            ch: [p.c1 * s.max_step.powf(-p.alpha1), p.c2 * s.max_step.powf(-p.alpha2)],
+            substeps: s.substeps(p),
+            start_line: [x1, x2],
+            ch: [p.c1 * s.internal_step(p).powf(-p.alpha1), p.c2 * s.internal_step(p).powf(-p.alpha2)],
             n: 0,
             t: t0,
             x_now: [x1, x2],
@@ -375,9 +784,24 @@ impl Isolator {
             outs: [rest; 3],
             cur: rest,
             pending: None,
+            between: None,
+            interval: None,
+            last_input: None,
+            kinks: [Kink::default(); MAX_KINKS],
+            prev_jump: None,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
-        Ok(Isolator { st, kernel })
+        Ok(Isolator { st, kernel, resp: None, steady: None })
+    }
+
+    /// The largest input displacement [m] (value plus its continuation over a step) the
+    /// stepper takes: the forces stay finite below it with a wide margin
+    /// (`1e280 / (k1 + k2 + 10 sum_i c_i h^{-a_i} + m / h^2)`; physically irrelevant, it
+    /// keeps a finite but absurd input from turning the state into inf/NaN).
+    pub fn input_limit(&self) -> f64 {
+        let st = &self.st;
+        let p = &st.params;
+        1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h))
     }
 
     /// Current time [s].
@@ -406,19 +830,118 @@ impl Isolator {
         self.st.cur
     }
     /// Outputs at the current time with the inputs changed to `x` right now (direct
-    /// feedthrough). At a grid node this is the node's level solved with `x`, exactly what
-    /// the next step will commit; between nodes (and at the start time, where the history is
-    /// the equilibrium) the elastic part responds at once (`F1 -= k1 dx1`, `F2 -= k2 dx2`)
-    /// and the rest follows in the next step.
+    /// feedthrough, history fixed; the input derivatives stay as they are). At a grid node
+    /// this is the node's level solved with `x`, exactly what the next step will commit.
+    /// Between nodes the outputs are the dense output through the provisional level n+1,
+    /// whose inputs `x + dx (t_{n+1} - t)` move with `x`: the same level re-solved. At the
+    /// start time (the history is the equilibrium) the elastic part responds at once
+    /// (`F1 -= k1 dx1`, `F2 -= k2 dx2`) and the rest follows in the next step.
+    /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
-            return if p.x == x { p.out } else { self.resolve(p, x).out };
+            return if p.x == x { p.out } else { self.pending_with(p, x).out };
+        }
+        let d = [x[0] - self.st.x_now[0], x[1] - self.st.x_now[1]];
+        if let Some((prov, s)) = &self.st.between {
+            if d == [0.0, 0.0] {
+                return self.st.cur;
+            }
+            let moved = self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]);
+            return self.dense_output(moved.out, *s);
         }
         let p = &self.st.params;
         let mut o = self.st.cur;
-        o.f1 -= p.k1 * (x[0] - self.st.x_now[0]);
-        o.f2 -= p.k2 * (x[1] - self.st.x_now[1]);
+        o.f1 -= p.k1 * d[0];
+        o.f2 -= p.k2 * d[1];
         o
+    }
+
+    /// The direct feedthrough at the current time: `J[r][j] = d out_r / d x_j` with
+    /// `out = (F1, F2, y)`, the exact slope of [`Isolator::outputs_with`] (history fixed).
+    ///
+    /// At a grid node (the regular case: every communication point of a master whose points
+    /// are multiples of the internal step) the level is affine in its inputs,
+    /// `dy = sum_j (dy/dx_j) dx_j`, `dF_i = (k_i + c_i h^{-a_i} W_i)(dy - dx_i)` with `W_i` the
+    /// weight of the unknown in the convolution quadrature: the interface stiffness a master
+    /// sees over the next step of the same size. Between nodes the same level enters through
+    /// the dense-output weight of node n+1; at the start time only the springs respond.
+    pub fn feedthrough(&self) -> [[f64; 2]; 3] {
+        let level_slope = |l: &Level, j: usize| -> Outputs {
+            let dy = l.dydx[j];
+            let e = |i: usize| if i == j { 1.0 } else { 0.0 };
+            Outputs { f1: l.kal[0] * dy - l.kx[0] * e(0), f2: l.kal[1] * dy - l.kx[1] * e(1), y: dy }
+        };
+        let mut jac = [[0.0; 2]; 3];
+        for j in 0..2 {
+            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, &self.resp) {
+                let jl = (self.st.n - iv.n_start) as usize;
+                Outputs { f1: r.dfo[jl][0][j], f2: r.dfo[jl][1][j], y: r.dy[jl][j] }
+            } else if let Some(p) = &self.st.pending {
+                level_slope(p, j)
+            } else if let Some((prov, s)) = &self.st.between {
+                // the dense output is affine in the level n+1: its slope is the difference of
+                // two evaluations (exact up to rounding)
+                let ds = level_slope(prov, j);
+                let moved = Outputs { f1: prov.out.f1 + ds.f1, f2: prov.out.f2 + ds.f2, y: prov.out.y + ds.y };
+                let a = self.dense_output(moved, *s);
+                let b = self.dense_output(prov.out, *s);
+                Outputs { f1: a.f1 - b.f1, f2: a.f2 - b.f2, y: a.y - b.y }
+            } else {
+                let p = &self.st.params;
+                Outputs { f1: if j == 0 { -p.k1 } else { 0.0 }, f2: if j == 1 { -p.k2 } else { 0.0 }, y: 0.0 }
+            };
+            jac[0][j] = col.f1;
+            jac[1][j] = col.f2;
+            jac[2][j] = col.y;
+        }
+        jac
+    }
+
+    /// First and second time derivatives of the outputs `(F1, F2, y)` at the current time:
+    /// the derivatives of the interpolation polynomial through the last grid levels (up to
+    /// four: levels n-2..n and the pending or provisional level n+1) at the current time.
+    /// Third order in h for the first derivative where the solution is smooth; just after a
+    /// kink of the inputs (t0 included) the forces grow like `t^{1-a}` and the values are
+    /// those of the polynomial through the kink.
+    pub fn output_derivatives(&self) -> [Outputs; 2] {
+        self.output_derivatives_with(self.st.x_now)
+    }
+
+    /// [`Isolator::output_derivatives`] with the inputs changed to `x` right now (as
+    /// [`Isolator::outputs_with`]).
+    pub fn output_derivatives_with(&self, x: [f64; 2]) -> [Outputs; 2] {
+        let st = &self.st;
+        let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
+        let (next, u_rel) = match (&st.pending, &st.between) {
+            (Some(p), _) => (Some(self.pending_with(p, x).out), 1.0),
+            (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
+            _ => (None, 0.0),
+        };
+        // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
+        let committed = (st.n.min(2) + 1) as usize;
+        let mut pts: [Outputs; 4] = [Outputs::default(); 4];
+        let mut m = 0;
+        for q in &st.outs[3 - committed..] {
+            pts[m] = *q;
+            m += 1;
+        }
+        if let Some(nx) = next {
+            pts[m] = nx;
+            m += 1;
+        }
+        if m < 2 {
+            return [Outputs::default(); 2];
+        }
+        // position of the current time on the node axis 0..m-1
+        let u = if next.is_some() { (m - 2) as f64 + u_rel } else { (m - 1) as f64 };
+        let h = st.h;
+        let d = |g: fn(&Outputs) -> f64| {
+            let v: Vec<f64> = pts[..m].iter().map(g).collect();
+            let (d1, d2) = lagrange_derivatives(&v, u);
+            (d1 / h, d2 / (h * h))
+        };
+        let (f1, f2, y) = (d(|q| q.f1), d(|q| q.f2), d(|q| q.y));
+        [Outputs { f1: f1.0, f2: f2.0, y: y.0 }, Outputs { f1: f1.1, f2: f2.1, y: y.1 }]
     }
 
     /// Bytes of state of this instance (inline + heap, tables included).
@@ -429,66 +952,207 @@ impl Isolator {
             .iter()
             .map(|m| 8 * (m.ring.capacity() + m.modes.capacity() + m.all.capacity() + m.all_w.capacity()))
             .sum();
-        let ker: usize = self.kernel.el.iter().map(|k| 8 * (k.w.capacity() + k.corr.capacity() + k.far_c.capacity() + k.far_d.capacity())).sum();
+        // tables shared with other instances count once per instance here (an upper bound)
+        let ker: usize = self
+            .kernel
+            .el
+            .iter()
+            .map(|k| std::mem::size_of::<ElementKernel>() + 8 * (k.w.capacity() + 2 * k.corr.capacity() + k.far_c.capacity() + k.far_d.capacity()))
+            .sum();
         std::mem::size_of::<Self>() + std::mem::size_of::<Kernel>() + mem + ker
     }
 
     /// Solves grid level n+1 with the inputs `x` at its time (does not change the state).
     fn solve(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
-        let p = &st.params;
-        let level = st.n + 1;
-        let mut a_coef = 0.0;
-        let mut b_coef = 0.0;
-        let mut parts = [(0.0, 0.0); 2];
+        let memory = st.settings.memory;
+        let ctx = LevelContext {
+            history: [st.mem[0].history(&self.kernel.el[0], memory), st.mem[1].history(&self.kernel.el[1], memory)],
+            v12: [st.mem[0].v12, st.mem[1].v12],
+            y: st.y,
+            f: st.f,
+            f_first: st.f_first,
+            u0: st.u0,
+            kink_known: [0.0; 2],
+            kink_mass: 0.0,
+            start_line: st.start_line,
+        };
+        if st.kinks.iter().any(|k| k.level > 0) {
+            let ctx = self.with_kinks(st.n + 1, ctx);
+            return self.solve_level(st.n + 1, x, &ctx);
+        }
+        self.solve_level(st.n + 1, x, &ctx)
+    }
+
+    /// Registers a kink at the current node when the master's slope for the step starting
+    /// now differs from the slope its input model had on the way in (see [`Kink`]). The
+    /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
+    /// plus `e s^q` (`interval_response`), whose slope at t_b is `T'(t_b) + q e / H`. For a
+    /// smooth input sampled with its derivative the jump is `O(H^2 x''')`, a small fraction
+    /// of the change of the slope over the step; a kink makes it the whole change
+    /// (KINK_SLOPE_RATIO between). A master that gives secant slopes (a table with a node at
+    /// every point) has a jump of `x'' H` at every node, `omega H` of the slope for a sine:
+    /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
+    /// times the jump at the node before.
+    fn detect_kink(&mut self, t_b: f64, sample: &Input) {
+        let Some((t_a, prev)) = self.st.last_input else { return };
+        let node = self.grid_time(self.st.n);
+        if self.st.n == 0 || self.st.pending.is_some() || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
+            return;
+        }
+        let hc = t_b - t_a;
+        let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
+        let mut slope = [0.0; 2];
+        let mut any = false;
+        let mut jumps = [0.0; 2];
+        let prev_jump = self.st.prev_jump;
         for i in 0..2 {
-            let k = &self.kernel.el[i];
-            let m = &st.mem[i];
-            let ch = st.ch[i];
-            let hist = m.history(k, st.settings.memory);
-            let mut alpha = ch * k.w[0];
-            let mut extra = ch * hist;
-            if level as usize <= CORRECTION_LEN {
-                let [w1, w2] = k.corr[level as usize - 1];
-                match level {
-                    1 => alpha += ch * w1,
-                    2 => {
-                        alpha += ch * w2;
-                        extra += ch * w1 * m.v12[0];
-                    }
-                    _ => extra += ch * (w1 * m.v12[0] + w2 * m.v12[1]),
+            let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
+            let e = sample.x[i] - taylor;
+            let left = prev.dx[i] + hc * prev.ddx[i] + q * e / hc;
+            let jump = sample.dx[i] - left;
+            let change = (sample.dx[i] - prev.dx[i]).abs();
+            jumps[i] = jump;
+            // at the first node the jump before is the kink at t0 itself (handled by the
+            // start-up weights): there a kink is a jump of at least half the slope
+            let outlier = match prev_jump {
+                Some(pj) => jump.abs() >= KINK_OUTLIER * pj[i].abs(),
+                None => self.st.n == 1 && jump.abs() >= 0.5 * prev.dx[i].abs().max(sample.dx[i].abs()),
+            };
+            let sharp = jump.abs() >= KINK_SLOPE_FRACTION * prev.dx[i].abs().max(sample.dx[i].abs());
+            if jump != 0.0
+                && outlier
+                && sharp
+                && jump.abs() >= KINK_SLOPE_RATIO * change
+                && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE)
+            {
+                slope[i] = jump;
+                any = true;
+            }
+        }
+        self.st.prev_jump = Some(jumps);
+        if any {
+            let level = self.st.n;
+            // a free or the oldest slot
+            let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
+            self.st.kinks[slot] = Kink { level, slope };
+        }
+        // slots whose corrections have decayed are free
+        for k in self.st.kinks.iter_mut() {
+            if k.level > 0 && self.st.n - k.level > CORRECTION_LEN as u64 {
+                *k = Kink::default();
+            }
+        }
+    }
+
+    /// The kink corrections (see [`Kink`]) for level `level` added to the context.
+    fn with_kinks(&self, level: u64, mut c: LevelContext) -> LevelContext {
+        let st = &self.st;
+        let p = &st.params;
+        let h = st.h;
+        for kink in st.kinks.iter().filter(|k| k.level > 0 && level > k.level) {
+            let m = level - kink.level;
+            for i in 0..2 {
+                let el = &self.kernel.el[i];
+                // v_i = y - x_i - u0: its slope jumps by -s_i
+                if m as usize <= CORRECTION_LEN {
+                    c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
+                }
+                if m <= START_LEN {
+                    // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a)
+                    let lin = if m == 1 { numerov_residual(1, 1.0) } else { 0.0 };
+                    c.kink_mass += kink.slope[i] * spring(p, i) * h * lin
+                        + kink.slope[i] * p.c(i) * h.powf(1.0 - el.a) / gamma(2.0 - el.a) * el.kink_numerov[m as usize - 1];
                 }
             }
-            // v = y - x - u0 ;  F = k (y - x) + alpha v + extra
-            let base = x[i] + st.u0[i];
-            a_coef += k.k + alpha;
-            b_coef += -k.k * x[i] - alpha * base + extra;
-            parts[i] = (alpha, extra);
+        }
+        c
+    }
+
+    /// Solves grid level `level` with the inputs `x` at its time and the context `c`.
+    ///
+    /// Element i: `F_i = k_i (y - x_i) + c_i D^{a_i} v_i` with `v_i = y - x_i - u0_i` (the
+    /// memory acts on the deviation from the initial equilibrium). The convolution quadrature
+    /// at this level is `c_i D^{a_i} v_i = W_i v_i + E_i`, where
+    /// - `W_i = c_i h^{-a_i} (omega_0 + S_{level,level})` is the weight of the unknown
+    ///   `v_i` (`S` the Lubich starting weight on it: levels 1 and 2 are themselves the
+    ///   starting values),
+    /// - `E_i = c_i h^{-a_i} (sum_{j>=1} omega_j v_{level-j} + S_{level,1} v_1 + S_{level,2} v_2)`
+    ///   the known part: history and the starting correction, which decays like
+    ///   `level^{-1-a}` and is dropped after CORRECTION_LEN levels (below 1e-12 there).
+    ///
+    /// So `F_i = (k_i + W_i) y + B_i` and the total `f = F1 + F2 = A y + B` is affine in the
+    /// unknown `y`. Numerov's step for `m y'' = -f`,
+    /// `m (y_{n+1} - 2 y_n + y_{n-1}) = -(h^2/12)(f_{n+1} + 10 f_n + f_{n-1}) - h^2 kappa_{n+1} f_1`
+    /// (`kappa` the start-up weights of `start_weight`, zero after START_LEN levels), gives
+    /// `y = (2 m y_n - m y_{n-1} - (h^2/12)(B + 10 f_n + f_{n-1}) - h^2 kappa f_1) / (m + (h^2/12) A)`.
+    /// Level 1 replaces Numerov (whose stencil would reach across t0 into the constant
+    /// history) by `y_1 = y_0 + h^2 int_0^1 (1-s) y''(s h) ds` with
+    /// `y'' = -(f_0 (1 - phi) + f_1 phi)/m`, `phi` the acceleration shape after the inputs'
+    /// kink at t0 (`start_shape`), `w = int (1-s) phi = start_weight(1)`:
+    /// `y_1 = (m y_0 - h^2 (w B + (1/2 - w) f_0)) / (m + h^2 w A)`.
+    ///
+    /// Everything is linear in `(x, c)` without a constant term, which `interval_response`
+    /// uses to get the levels' change for an input change from the same function.
+    fn solve_level(&self, level: u64, x: [f64; 2], c: &LevelContext) -> Level {
+        let st = &self.st;
+        let p = &st.params;
+        let mut slope = 0.0; // A
+        let mut offset = 0.0; // B
+        let mut w_unknown = [0.0; 2]; // W_i
+        let mut known = [0.0; 2]; // E_i
+        let mut w_curv = [0.0; 2]; // level 1: weight of the inputs' curvature term
+        for i in 0..2 {
+            let k = &self.kernel.el[i];
+            let ch = st.ch[i];
+            w_unknown[i] = ch * k.w[0];
+            known[i] = ch * c.history[i] + c.kink_known[i];
+            if level as usize <= CORRECTION_LEN {
+                let [s1, s2] = k.corr[level as usize - 1];
+                let [v1, v2] = c.v12[i];
+                match level {
+                    1 => w_unknown[i] += ch * s1,
+                    2 => {
+                        w_unknown[i] += ch * s2;
+                        known[i] += ch * s1 * v1;
+                    }
+                    _ => known[i] += ch * (s1 * v1 + s2 * v2),
+                }
+            }
+            if level == 1 {
+                // the starting weight at level 1 is exact for t only; the inputs' curvature
+                // over the first step, the t^2 part of v = y - x - u0 (y starts like t^{3-a}),
+                // is (x_1 - line) (t/h)^2 with `line` the straight continuation of the first
+                // sample: its quadrature error is `c_i h^{-a_i} K2 (-(x_1 - line))`,
+                // `K2 = 2/Gamma(3-a) - 1/Gamma(2-a)` (exact minus corrected CQ on (t/h)^2)
+                w_curv[i] = ch * k.curv1;
+                known[i] -= w_curv[i] * (x[i] - c.start_line[i]);
+            }
+            let ki = spring(p, i);
+            slope += ki + w_unknown[i];
+            offset += -ki * x[i] - w_unknown[i] * (x[i] + c.u0[i]) + known[i];
         }
         let hh = st.h * st.h;
         let m = p.m;
-        // y = (r - g0 B)/(m + g0 A): g0 = h^2 w_1 at level 1, h^2/12 after
-        let g0 = if level == 1 { hh * self.start_weight(1) } else { hh / 12.0 };
-        let y = if level == 1 {
-            // first step from rest (y' = 0, history constant): y_1 = y_0 + int_0^h (h-s) y'' ds
-            // with y'' = y''_1 phi(s/h) of the shape the inputs' kink at t0 gives (see
-            // `start_weight`), not Numerov's stencil, which would reach across t0 into the
-            // constant history and leave an O(h^2) global error
+        // the factor of f_{n+1} in the mass equation: y = (rest - g0 B)/(m + g0 A)
+        let (y, g0) = if level == 1 {
             let w = self.start_weight(1);
-            (m * st.y[0] - hh * (b_coef * w + st.f[0] * (0.5 - w))) / (m + hh * w * a_coef)
+            ((m * c.y[0] - hh * (w * offset + (0.5 - w) * c.f[0])) / (m + hh * w * slope), hh * w)
         } else {
             let h2 = hh / 12.0;
-            let kappa = if level <= START_LEN { self.start_weight(level) * st.f_first } else { 0.0 };
-            (2.0 * m * st.y[0] - m * st.y[1] - h2 * (b_coef + 10.0 * st.f[0] + st.f[1]) - hh * kappa) / (m + h2 * a_coef)
+            let kappa = if level <= START_LEN { self.start_weight(level) * c.f_first } else { 0.0 };
+            ((2.0 * m * c.y[0] - m * c.y[1] - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa + hh * c.kink_mass) / (m + h2 * slope), h2)
         };
         let mut v = [0.0; 2];
-        let mut fo = [0.0; 2];
+        let mut force = [0.0; 2];
         for i in 0..2 {
-            v[i] = y - x[i] - st.u0[i];
-            fo[i] = self.kernel.el[i].k * (y - x[i]) + parts[i].0 * v[i] + parts[i].1;
+            v[i] = y - x[i] - c.u0[i];
+            force[i] = spring(p, i) * (y - x[i]) + w_unknown[i] * v[i] + known[i];
         }
-        let kal = [self.kernel.el[0].k + parts[0].0, self.kernel.el[1].k + parts[1].0];
-        Level { x, y, v, out: Outputs { f1: fo[0], f2: fo[1], y }, dydx: [g0 * kal[0] / (m + g0 * a_coef), g0 * kal[1] / (m + g0 * a_coef)], kal }
+        let kal = [p.k1 + w_unknown[0], p.k2 + w_unknown[1]];
+        let kx = [kal[0] + w_curv[0], kal[1] + w_curv[1]];
+        let dydx = [g0 * kx[0] / (m + g0 * slope), g0 * kx[1] / (m + g0 * slope)];
+        Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx, kal, kx }
     }
 
     /// The same level solved with other inputs `x`: the level is affine in x
@@ -502,9 +1166,10 @@ impl Isolator {
             x,
             y,
             v: [y - x[0] - u0[0], y - x[1] - u0[1]],
-            out: Outputs { f1: l.out.f1 + l.kal[0] * (dy - d[0]), f2: l.out.f2 + l.kal[1] * (dy - d[1]), y },
+            out: Outputs { f1: l.out.f1 + l.kal[0] * dy - l.kx[0] * d[0], f2: l.out.f2 + l.kal[1] * dy - l.kx[1] * d[1], y },
             dydx: l.dydx,
             kal: l.kal,
+            kx: l.kx,
         }
     }
 
@@ -522,6 +1187,212 @@ impl Isolator {
             st.f_first = l.out.f1 + l.out.f2;
         }
         st.n = level;
+    }
+
+    /// The response of the levels of the communication interval just solved (levels
+    /// `n_start+1 ..= n+1`, the last one pending) to the master's value at its end.
+    ///
+    /// Input model: over `[t_a, t_b]` (`H = t_b - t_a`, `s = (t - t_a)/H`) the inputs are the
+    /// Taylor polynomial `T(t)` of the sample at `t_a` (value, derivative, and second
+    /// derivative when given) plus `e s^q`, where `e = x(t_b) - T(t_b)` is the mismatch at
+    /// the end and `q` = 2 (order-1 sample: the quadratic through `x_a, x'_a, x_b`) or 3
+    /// (order 2: the cubic through `x_a, x'_a, x''_a, x_b`). The end value is the master's
+    /// own sample, so nothing accumulates; an input that is linear over the interval (a ramp,
+    /// a kink at either end) is represented exactly, and a smooth one to `O(H^{q+1})`, so
+    /// sub-stepping loses nothing against one internal step per point.
+    ///
+    /// The provisional levels were solved with `e = 0`. The scheme is linear with the history
+    /// before the interval fixed, so the change of the levels for an input change `dx_j` at
+    /// the interval's nodes solves the same recurrences with zero history; for each level j
+    /// is [`Isolator::solve_level`] itself (linear without a constant term) applied to the
+    /// input change, with a context of the interval's own changes (history sums over them,
+    /// their values at levels 1 and 2 and f at level 1 when the interval is the first one,
+    /// the two-step state) and `u0 = 0`.
+    /// Solved once per input for `e_c = 1`: O(M^2) per interval of M levels. The interval is
+    /// shorter than the exact recent window, so the far-history modes have not seen it.
+    fn interval_response(&self, n_start: u64, m_lv: usize, t_a: f64, q: i32, key: (usize, i32, Option<u64>)) -> IntervalResponse {
+        let hc = self.grid_time(n_start + m_lv as u64) - t_a;
+        let mut iv = IntervalResponse {
+            key,
+            dv: vec![[[0.0; 2]; 2]; m_lv],
+            dy: vec![[0.0; 2]; m_lv],
+            df: vec![[0.0; 2]; m_lv],
+            dfo: vec![[[0.0; 2]; 2]; m_lv],
+            dmodes: [Vec::new(), Vec::new()],
+            dfar: [[0.0; 2]; 2],
+        };
+        for c in 0..2 {
+            for j in 0..m_lv {
+                let level = n_start + 1 + j as u64;
+                // on a node-aligned interval the position is exact (and so the response the
+                // same bits wherever the interval lies)
+                let s = if key.2.is_none() { (j + 1) as f64 / m_lv as f64 } else { (self.grid_time(level) - t_a) / hc };
+                let mut dx = [0.0; 2];
+                dx[c] = s.powi(q);
+                // the context of level j: changes of the interval's earlier levels, zero before
+                let before = |back: usize| j >= back;
+                let dv_at = |lv: u64, i: usize| if lv > n_start && lv < level { iv.dv[(lv - n_start - 1) as usize][i][c] } else { 0.0 };
+                let mut ctx = LevelContext::default();
+                for i in 0..2 {
+                    // exact weights for every lag (the solve itself uses the far-history modes
+                    // beyond RECENT: the same weights to ~5e-9)
+                    let w = &self.kernel.el[i].w_long;
+                    ctx.history[i] = (0..j).map(|l| w[j - l] * iv.dv[l][i][c]).sum();
+                    ctx.v12[i] = [dv_at(1, i), dv_at(2, i)];
+                }
+                if before(1) {
+                    ctx.y[0] = iv.dy[j - 1][c];
+                    ctx.f[0] = iv.df[j - 1][c];
+                }
+                if before(2) {
+                    ctx.y[1] = iv.dy[j - 2][c];
+                    ctx.f[1] = iv.df[j - 2][c];
+                }
+                if n_start == 0 && level > 1 {
+                    ctx.f_first = iv.df[0][c];
+                }
+                let d = self.solve_level(level, dx, &ctx);
+                iv.dy[j][c] = d.y;
+                iv.df[j][c] = d.out.f1 + d.out.f2;
+                iv.dv[j][0][c] = d.v[0];
+                iv.dv[j][1][c] = d.v[1];
+                iv.dfo[j][0][c] = d.out.f1;
+                iv.dfo[j][1][c] = d.out.f2;
+            }
+        }
+        // levels l of the interval pushed out of the recent window by the end (the pushes of
+        // levels up to n = n_start + M - 1 drop v_{n-L} and older) entered the modes
+        // `N_k <- (1 - d_k) N_k + v`: `dN_k = sum_l dv_l (1 - d_k)^(n - L - l)`
+        let n_end = n_start + m_lv as u64 - 1;
+        if self.st.settings.memory == Memory::Compressed && n_end >= n_start + 1 + RECENT as u64 {
+            for i in 0..2 {
+                let k = &self.kernel.el[i];
+                let mut dm = vec![[0.0; 2]; k.far_d.len()];
+                for (mi, d) in k.far_d.iter().enumerate() {
+                    let r = 1.0 - d;
+                    for c in 0..2 {
+                        let mut acc = 0.0;
+                        // Horner from the oldest dropped level l = n_start+1 to the newest n_end - L
+                        for lv in n_start + 1..=n_end - RECENT as u64 {
+                            acc = acc * r + iv.dv[(lv - n_start - 1) as usize][i][c];
+                        }
+                        dm[mi][c] = acc;
+                    }
+                }
+                for c in 0..2 {
+                    iv.dfar[i][c] = k.far_c.iter().zip(&dm).map(|(fc, d)| fc * d[c]).sum();
+                }
+                iv.dmodes[i] = dm;
+            }
+        }
+        iv
+    }
+
+    /// The response for the interval `iv` (which ends at the pending level n+1): the shared
+    /// steady one when the interval starts on a grid node after the start-up (levels > 2: no
+    /// starting values inside, and its response depends on nothing but its length), else
+    /// computed for it.
+    fn response_for(&self, iv: &Interval) -> Arc<IntervalResponse> {
+        let m_lv = (self.st.n + 1 - iv.n_start) as usize;
+        let q = if iv.input.ddx == [0.0, 0.0] { 2 } else { 3 };
+        let on_node = iv.t_a == self.grid_time(iv.n_start) || (iv.t_a - self.grid_time(iv.n_start)).abs() <= snap_tolerance(self.st.h, iv.t_a);
+        let key = (m_lv, q, if iv.n_start >= 2 && on_node { None } else { Some(iv.n_start) });
+        if let Some(r) = &self.steady {
+            if r.key == key {
+                return r.clone();
+            }
+        }
+        Arc::new(self.interval_response(iv.n_start, m_lv, if on_node { self.grid_time(iv.n_start) } else { iv.t_a }, q, key))
+    }
+
+    /// The pending level with the master's value `x` at its time: through the interval's
+    /// response when the interval holds several levels, else the level's own affine
+    /// dependence on its inputs.
+    fn pending_with(&self, p: &Level, x: [f64; 2]) -> Level {
+        match (&self.st.interval, &self.resp) {
+            (Some(iv), Some(iv_resp)) => {
+                let e = [x[0] - iv.x_end[0], x[1] - iv.x_end[1]];
+                let j = (self.st.n - iv.n_start) as usize;
+                let iv = iv_resp;
+                let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+                let dy = comb(&iv.dy[j]);
+                let y = p.y + dy;
+                Level {
+                    x,
+                    y,
+                    v: [p.v[0] + comb(&iv.dv[j][0]), p.v[1] + comb(&iv.dv[j][1])],
+                    out: Outputs { f1: p.out.f1 + comb(&iv.dfo[j][0]), f2: p.out.f2 + comb(&iv.dfo[j][1]), y },
+                    dydx: p.dydx,
+                    kal: p.kal,
+                    kx: p.kx,
+                }
+            }
+            _ => self.resolve(p, x),
+        }
+    }
+
+    /// The committed levels of the interval with the master's end value `x` (the pending
+    /// level is done by `pending_with`): ring of recent values, two-step state, outputs.
+    fn apply_interval(&mut self, x: [f64; 2]) {
+        let (Some(rec), Some(iv)) = (self.st.interval.take(), self.resp.take()) else { return };
+        let e = [x[0] - rec.x_end[0], x[1] - rec.x_end[1]];
+        if e == [0.0, 0.0] {
+            return;
+        }
+        let n_start = rec.n_start;
+        let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+        let n = self.st.n;
+        let idx = |level: u64| (level - n_start - 1) as usize;
+        let memory = self.st.settings.memory;
+        for lv in n_start + 1..=n {
+            let j = idx(lv);
+            for i in 0..2 {
+                let d = comb(&iv.dv[j][i]);
+                let mem = &mut self.st.mem[i];
+                match memory {
+                    Memory::Compressed => {
+                        if n - lv < RECENT as u64 {
+                            let r = (mem.head + (n - lv) as usize) % RECENT;
+                            mem.ring[r] += d;
+                            mem.ring[r + RECENT] += d;
+                        }
+                    }
+                    Memory::Full => mem.all[lv as usize - 1] += d,
+                }
+            }
+        }
+        for i in 0..2 {
+            if !iv.dmodes[i].is_empty() {
+                let mem = &mut self.st.mem[i];
+                for (nk, d) in mem.modes.iter_mut().zip(&iv.dmodes[i]) {
+                    *nk += comb(d);
+                }
+                mem.far += comb(&iv.dfar[i]);
+            }
+        }
+        for lv in 1..=2u64 {
+            if lv > n_start && lv <= n {
+                for i in 0..2 {
+                    self.st.mem[i].v12[lv as usize - 1] += comb(&iv.dv[idx(lv)][i]);
+                }
+            }
+        }
+        if n_start == 0 && n >= 1 {
+            self.st.f_first += comb(&iv.df[0]);
+        }
+        for back in 0..3u64 {
+            if n > back + n_start {
+                let j = idx(n - back);
+                if back < 2 {
+                    self.st.y[back as usize] += comb(&iv.dy[j]);
+                    self.st.f[back as usize] += comb(&iv.df[j]);
+                }
+                let o = &mut self.st.outs[2 - back as usize];
+                o.f1 += comb(&iv.dfo[j][0]);
+                o.f2 += comb(&iv.dfo[j][1]);
+                o.y += comb(&iv.dy[j]);
+            }
+        }
     }
 
     /// Outputs at `t_n + s h` (0 < s < 1) from the committed levels and the provisional level
@@ -637,18 +1508,29 @@ impl Isolator {
             .sum()
     }
 
-    /// The grid step for a first communication step `dt`: the largest `h = dt / k <= max_step`
-    /// (k integer), so a master with a constant communication step has every point on the
-    /// grid; a first step shorter than max_step/2 keeps `h = max_step`.
+    /// The grid step for a first communication step `dt`. The base step is
+    /// `hb = max_step / substeps` ([`Settings::internal_step`]). A first step that is a
+    /// multiple of `hb` up to rounding ([`snap_tolerance`]) keeps `h = hb`, so the grid does
+    /// not depend on how the master rounds its first point; otherwise the largest `h = dt / k
+    /// <= hb` (k integer) that is at least `hb / 2`, so a master with a constant step that is
+    /// not a multiple of `hb` still has every point on the grid; otherwise `hb`.
     fn first_grid_step(&self, dt: f64) -> f64 {
-        let hmax = self.st.settings.max_step;
-        let k = (dt / hmax * (1.0 - 1e-12)).ceil().max(1.0);
-        let h = dt / k;
-        if h >= 0.5 * hmax && h <= hmax {
+        let hb = self.st.settings.internal_step(&self.st.params);
+        let k = (dt / hb).round();
+        if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.t0 + dt) {
+            return hb;
+        }
+        let h = dt / (dt / hb).ceil().max(1.0);
+        if h >= 0.5 * hb && h <= hb {
             h
         } else {
-            hmax
+            hb
         }
+    }
+
+    /// The internal grid step h.
+    pub fn grid_step(&self) -> f64 {
+        self.st.h
     }
 
     fn set_grid(&mut self, h: f64) {
@@ -682,20 +1564,43 @@ impl Isolator {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::Step { dt, reason: "the step size must be finite and > 0".into() });
         }
-        for (name, v) in [("x1", input.x[0]), ("x2", input.x[1]), ("der(x1)", input.dx[0]), ("der(x2)", input.dx[1])] {
-            check_finite(name, v)?;
+        let lim = self.input_limit();
+        let reach = |i: usize| (input.x[i].abs() + dt * (input.dx[i].abs() + 0.5 * dt * input.ddx[i].abs())) <= lim;
+        if !(reach(0) && reach(1)) {
+            for (name, v) in [
+                ("x1", input.x[0]),
+                ("x2", input.x[1]),
+                ("der(x1)", input.dx[0]),
+                ("der(x2)", input.dx[1]),
+                ("der(x1, 2)", input.ddx[0]),
+                ("der(x2, 2)", input.ddx[1]),
+            ] {
+                check_finite(name, v)?;
+            }
+            return Err(Error::Step {
+                dt,
+                reason: format!(
+                    "the inputs reach {:e} m over the step: at most {:e} m (beyond, the forces would overflow)",
+                    input.x[0].abs().max(input.x[1].abs()) + dt * input.dx[0].abs().max(input.dx[1].abs()),
+                    lim
+                ),
+            });
         }
         // every check before any change of the state: a rejected step leaves it as it was
         let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
         let h = if first { self.first_grid_step(dt) } else { self.st.h };
-        let tol = GRID_SNAP * h;
+        let tol = snap_tolerance(h, t_end);
         let n_end = ((t_end - self.st.t0 + tol) / h).floor();
-        if !(n_end + 1.0 <= self.st.settings.horizon_steps) {
+        let q = self.st.substeps as f64;
+        if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(Error::Step {
                 dt,
                 reason: format!(
-                    "the run would pass the design horizon of the compressed memory ({:e} internal steps); raise horizon_steps",
-                    self.st.settings.horizon_steps
+                    "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
+                    self.st.settings.horizon_steps,
+                    self.st.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
+                    ((n_end + 1.0) / q).ceil(),
+                    t_end - self.st.t0
                 ),
             });
         }
@@ -703,19 +1608,34 @@ impl Isolator {
         if first {
             self.set_grid(h);
             self.st.start_shape = self.start_shape(input.dx);
+            self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
         }
+        let n_start = self.st.n + self.st.pending.is_some() as u64;
         if let Some(p) = self.st.pending.take() {
-            // the master's value at this grid node is the input sample of its level
-            let lvl = if p.x == input.x { p } else { self.resolve(&p, input.x) };
+            // the master's value at this grid node is the input sample of its level (and the
+            // end value of the interval that led to it)
+            let lvl = if p.x == input.x { p } else { self.pending_with(&p, input.x) };
+            self.apply_interval(input.x);
             self.commit(lvl);
         }
-        let xin = |t: f64| [input.x[0] + input.dx[0] * (t - t_start), input.x[1] + input.dx[1] * (t - t_start)];
+        self.st.interval = None;
+        self.resp = None;
+        self.detect_kink(t_start, input);
+        self.st.last_input = Some((t_start, *input));
+        let xin = |t: f64| {
+            let tau = t - t_start;
+            [
+                input.x[0] + tau * (input.dx[0] + 0.5 * tau * input.ddx[0]),
+                input.x[1] + tau * (input.dx[1] + 0.5 * tau * input.ddx[1]),
+            ]
+        };
         let on_grid = t_end - self.grid_time(n_end) <= tol;
         let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
         while self.st.n < last_commit {
             let lvl = self.solve(xin(self.grid_time(self.st.n + 1)));
             self.commit(lvl);
         }
+        self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
             let lvl = self.solve(xin(self.grid_time(n_end)));
             self.st.pending = Some(lvl);
@@ -724,8 +1644,22 @@ impl Isolator {
             self.st.outs[2]
         } else {
             let prov = self.solve(xin(self.grid_time(self.st.n + 1)));
-            self.dense_output(prov.out, (t_end - self.grid_time(self.st.n)) / h)
+            let s = (t_end - self.grid_time(self.st.n)) / h;
+            self.st.between = Some((prov, s));
+            self.dense_output(prov.out, s)
         };
+        let levels = self.st.n + self.st.pending.is_some() as u64 - n_start;
+        if let Some(p) = &self.st.pending {
+            if levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
+                let iv = Interval { n_start, t_a: t_start, input: *input, x_end: p.x };
+                let r = self.response_for(&iv);
+                if r.key.2.is_none() {
+                    self.steady = Some(r.clone());
+                }
+                self.st.interval = Some(iv);
+                self.resp = Some(r);
+            }
+        }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
         Ok(self.st.cur)
@@ -741,7 +1675,7 @@ mod tests {
     #[test]
     fn compressed_history_matches_full_sum_over_1e6_steps() {
         for &a in &[0.15, 0.3, 0.075] {
-            let k = ElementKernel::new(1.0, a, 1e9);
+            let k = ElementKernel::new(a, 1e9);
             let mut mem = ElementMemory::new(k.far_c.len());
             let n_total = 1_000_000usize;
             let w = crate::stepper::weights::weights(a, bdf_order(a), n_total);
@@ -765,8 +1699,82 @@ mod tests {
                 mem.push(&k, Memory::Compressed, v[n], n as u64);
             }
             println!("a = {a}: compressed vs full convolution over {n_total} steps: {:.3e} relative", worst / scale);
-            assert!(worst / scale <= 1e-8, "a = {a}: {:e}", worst / scale);
+            // measured 1.1e-11 .. 3.6e-11 (a = 0.075 .. 0.3)
+            assert!(worst / scale <= 1.2e-10, "a = {a}: {:e}", worst / scale);
         }
+    }
+
+    /// The reported feedthrough is the slope of `outputs_with`, on a grid node, between
+    /// nodes and at the start time; central differences of an affine map agree to rounding.
+    #[test]
+    fn feedthrough_is_the_slope_of_outputs_with() {
+        let p = Params::default();
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let w = 2.0 * std::f64::consts::PI * 550.0;
+        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 1e-4 * (0.3 * w * t).sin()], dx: [2e-4 * w * (w * t).cos(), 0.3e-4 * w * (0.3 * w * t).cos()], ..Input::default() };
+        let check = |iso: &Isolator, what: &str| {
+            let jac = iso.feedthrough();
+            let x = iso.st.x_now;
+            for j in 0..2 {
+                let dlt = 1e-7;
+                let mut xp = x;
+                xp[j] += dlt;
+                let mut xm = x;
+                xm[j] -= dlt;
+                let (op, om) = (iso.outputs_with(xp), iso.outputs_with(xm));
+                let fd = [(op.f1 - om.f1) / (2.0 * dlt), (op.f2 - om.f2) / (2.0 * dlt), (op.y - om.y) / (2.0 * dlt)];
+                for r in 0..3 {
+                    let scale = jac[r][0].abs().max(jac[r][1].abs()).max(1e-300);
+                    let rel = (fd[r] - jac[r][j]).abs() / scale;
+                    assert!(rel <= 1e-8, "{what}: J[{r}][{j}] = {:e}, finite difference {:e} ({rel:e})", jac[r][j], fd[r]);
+                }
+            }
+            jac
+        };
+        let j0 = check(&iso, "start");
+        assert_eq!(j0[0][0], -p.k1);
+        let h = 1e-5;
+        for n in 1..=300u64 {
+            iso.step_to(n as f64 * h, &inp((n - 1) as f64 * h)).unwrap();
+        }
+        let on = check(&iso, "grid node");
+        // |dF1/dx1| is the spring plus the fractional element's weight of the unknown
+        assert!(on[0][0] < -p.k1 && on[0][0] > -10.0 * p.k1, "{:e}", on[0][0]);
+        iso.step_to(300.5 * h, &inp(300.0 * h)).unwrap();
+        check(&iso, "between nodes");
+    }
+
+    /// `output_derivatives` against central differences in time of the outputs of a run at
+    /// a 100x finer communication step (550 Hz sine on x1).
+    #[test]
+    fn output_derivatives_match_differences_in_time() {
+        let p = Params::default();
+        let w = 2.0 * std::f64::consts::PI * 550.0;
+        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 0.0], dx: [2e-4 * w * (w * t).cos(), 0.0], ..Input::default() };
+        let h = 1e-5;
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let mut outs = vec![iso.outputs()];
+        let mut ders = vec![];
+        for n in 1..=1000u64 {
+            iso.step_to(n as f64 * h, &inp((n - 1) as f64 * h)).unwrap();
+            // the master's own sample at the point (what fmi2SetReal gives before fmi2GetReal)
+            let x = inp(n as f64 * h).x;
+            outs.push(iso.outputs_with(x));
+            ders.push(iso.output_derivatives_with(x));
+        }
+        let (mut worst1, mut worst2, mut s1, mut s2): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+        for n in 100..999usize {
+            let c1 = (outs[n + 1].f1 - outs[n - 1].f1) / (2.0 * h);
+            let c2 = (outs[n + 1].f1 - 2.0 * outs[n].f1 + outs[n - 1].f1) / (h * h);
+            worst1 = worst1.max((ders[n - 1][0].f1 - c1).abs());
+            worst2 = worst2.max((ders[n - 1][1].f1 - c2).abs());
+            s1 = s1.max(c1.abs());
+            s2 = s2.max(c2.abs());
+        }
+        println!("dF1/dt vs central difference: {:.2e} relative; d2F1/dt2: {:.2e}", worst1 / s1, worst2 / s2);
+        // central differences themselves are off by (w h)^2/6 = 2e-4 (first) and /12 (second)
+        assert!(worst1 / s1 <= 1e-3, "{:e}", worst1 / s1);
+        assert!(worst2 / s2 <= 1e-2, "{:e}", worst2 / s2);
     }
 
     #[test]
@@ -775,7 +1783,6 @@ mod tests {
         for (s, name) in [
             (Settings { max_step: 0.0, ..Settings::default() }, "max_step"),
             (Settings { max_step: f64::NAN, ..Settings::default() }, "max_step"),
-            (Settings { max_step: 1e-2, ..Settings::default() }, "max_step"),
             (Settings { horizon_steps: 10.0, ..Settings::default() }, "horizon_steps"),
         ] {
             match Isolator::new(&p, &s, 0.0, 0.0, 0.0) {
@@ -787,7 +1794,7 @@ mod tests {
         assert!(matches!(Isolator::new(&bad, &Settings::default(), 0.0, 0.0, 0.0), Err(Error::Param(_))));
         let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
         assert!(iso.step(-1.0, &Input::default()).is_err());
-        assert!(iso.step(1e-5, &Input { x: [f64::NAN, 0.0], dx: [0.0; 2] }).is_err());
+        assert!(iso.step(1e-5, &Input { x: [f64::NAN, 0.0], ..Input::default() }).is_err());
         // the instance stays usable after rejected calls
         assert!(iso.step(1e-5, &Input::default()).is_ok());
     }
@@ -800,7 +1807,7 @@ mod tests {
         assert!((o.f1 - p.k0() * (-2e-3 - 1e-3)).abs() < 1e-9);
         assert!((o.f1 + o.f2).abs() < 1e-9);
         // held inputs at equilibrium: nothing moves
-        let inp = Input { x: [1e-3, -2e-3], dx: [0.0; 2] };
+        let inp = Input { x: [1e-3, -2e-3], ..Input::default() };
         for k in 1..=10_000u64 {
             iso.step_to(0.5 + k as f64 * 1e-5, &inp).unwrap();
         }
