@@ -11,6 +11,7 @@ reruns them elsewhere. A run that fails inside the FMU is recorded as failed and
 goes on. Ctrl-C (or a crash) loses nothing that had arrived; the same command resumes.
 """
 
+import hashlib
 import os
 import pathlib
 import signal
@@ -143,7 +144,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
         summary["figures"] = _finish(store, plan, out_dir, plot)
         return summary
 
-    cluster = client = plugin = None
+    cluster = client = plugin = code_name = None
     bar = None
     futures = set()
     completed = False
@@ -164,7 +165,11 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
                     signal.signal(signal.SIGINT, old)
             client = Client(cluster)
         with tempfile.TemporaryDirectory(prefix="fi-sweep-code-") as tmp:
-            client.register_plugin(UploadFile(_code_zip(tmp)))
+            code = _code_zip(tmp)
+            with open(code, "rb") as fh:
+                code_name = f"fi-sweep-code-{hashlib.sha256(fh.read()).hexdigest()[:16]}"
+            # (named: the class's default name "upload_file" would replace a user's upload)
+            client.register_plugin(UploadFile(code), name=code_name)
         plugin = FmuPlugin(plan.identity, plan.fmu_bytes, plan.task_config())
         client.register_plugin(plugin)
         t_submit = time.perf_counter()
@@ -216,6 +221,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
                 client.cancel(list(futures))
             if client is not None and cluster is None and plugin is not None:
                 client.unregister_worker_plugin(plugin.name)  # a shared cluster: free FMU copies
+                client.unregister_worker_plugin(code_name)
             if client is not None:
                 client.close()
             if cluster is not None:

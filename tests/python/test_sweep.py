@@ -353,18 +353,21 @@ def dask_cluster(tmp_path):
 
 def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_reference, tmp_path):
     """Point 2 + 4 + 6: --scheduler to a real multi-process cluster; one of its two workers
-    is killed (SIGKILL) after the 4th result, while it holds runs in flight, and a new worker
+    is killed (SIGKILL) once it has delivered a result and 4 are in, while it holds runs in
+    flight, and a new worker
     joins. The sweep is complete, nothing is lost or done twice, and it equals the one-by-one
     runs bit for bit; each worker extracted the FMU once for all its runs (the late one got
     the code and the FMU from the plugins too), and the sweep removed its plugin at the end."""
     from distributed import Client
 
     victim, survivor = dask_cluster["workers"]
-    seen, late = [], []
+    v, w = (f"{os.uname().nodename}:{p.pid}" for p in (victim, survivor))
+    seen, late, killed_at = [], [], []
 
     def on_result(row):
         seen.append(row["worker"])
-        if len(seen) == 4:
+        if not killed_at and len(seen) >= 4 and v in seen:  # the victim has worked: kill it
+            killed_at.append(len(seen))
             os.killpg(victim.pid, signal.SIGKILL)
             victim.wait()
             late.append(dask_cluster["start_worker"]("w2"))
@@ -378,9 +381,9 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     got = pq.read_table(tmp_path / "out" / "results.parquet")
     assert comparable(got).equals(comparable(serial_reference["table"]))
     by = got["worker"].to_pylist()
-    v, w, n = (f"{os.uname().nodename}:{p.pid}" for p in (victim, survivor, late[0]))
+    n = f"{os.uname().nodename}:{late[0].pid}"
     assert set(by) == {v, w, n}, by  # all three worked; after the kill not the victim
-    assert v not in seen[4:]
+    assert v not in seen[killed_at[0]:]
     # each worker set the FMU plugin up (extracted the FMU) once, imported the code the
     # sweep uploaded, and the plugin was removed from the cluster at the end (teardown:
     # the extracted copies are gone)
@@ -393,9 +396,11 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     for plugins, extracted, code in info.values():
         assert plugins == [] and extracted == []
         assert "fi_sweep_code.zip" in code
+    name = f"fi-sweep-{load_spec(spec_path).identity[:16]}"
     for d in dask_cluster["dirs"]:
-        setups = (d / "log.txt").read_text().count("Starting Worker plugin fi-sweep-")
-        assert setups == 1, d
+        log = (d / "log.txt").read_text()
+        assert log.count(f"Starting Worker plugin {name}") == 1, d
+        assert log.count("Starting Worker plugin fi-sweep-code-") == 1, d
 
 
 def test_toml_spec_equals_json(fmu_path, tmp_path):
