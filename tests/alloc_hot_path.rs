@@ -166,13 +166,9 @@ fn no_allocation_between_grid_nodes() {
     check(Case { name: "irregular steps between grid nodes", steps: 3000, h: IRREGULAR_AFTER_START, derivatives: true, stop: true });
 }
 
-/// STEPPER ALLOCATES (for the lead, src/stepper/isolator.rs): the dense output at the first
-/// levels after t0 (`n = 1 | 2` in the dense-output match) builds `pts` as a `Vec` and
-/// collects the y values into another `Vec` for `lagrange`: 2 allocations in fmi2DoStep at
-/// the first communication point between grid nodes (measured: 2 in 3000 steps, at step 1).
-/// Fixed-size arrays remove them; then drop the `ignore`.
+/// The dense output at the first levels after t0 (a communication point between grid nodes
+/// right after the start) works on fixed-size arrays.
 #[test]
-#[ignore = "STEPPER ALLOCATES: isolator.rs dense output at levels 1-2 (Vec pts, collect for lagrange); lead to fix"]
 fn no_allocation_between_grid_nodes_right_after_the_start() {
     // the first step sets the grid (1e-5); the second already ends between nodes
     check(Case {

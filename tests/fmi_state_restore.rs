@@ -67,8 +67,11 @@ fn expect_rejected(f: &Fmu, bytes: &[u8], what: &str, reason: &str) {
     let before = f.outputs();
     f.clear_log();
     assert_eq!(deserialize(f, bytes), fmi2Error, "{what}: edited state accepted");
+    // the FMI layer's cross-check, or the stepper's own check of its restored state (which
+    // runs first when the edited value is inside the solver's state)
     assert!(
-        f.logged(&["fmi2DeSerializeFMUstate", "serialized FMU state is inconsistent", reason]),
+        f.logged(&["fmi2DeSerializeFMUstate", "serialized FMU state is inconsistent", reason])
+            || f.logged(&["fmi2DeSerializeFMUstate", "cannot be decoded", reason]),
         "{what}: expected a message with {reason:?}, got {:?}",
         f.messages()
     );

@@ -149,9 +149,8 @@ fn rollbacks_allocate_nothing_beyond_the_isolator_copy() {
     println!("allocations per rollback (1000 rollbacks): fmi2GetFMUstate {}, fmi2SetFMUstate {}; Isolator::clone_from {iso}", get as f64 / 1e3, set as f64 / 1e3);
     assert_eq!(get, 1000 * iso, "fmi2GetFMUstate allocates beyond the isolator copy");
     assert_eq!(set, 1000 * iso, "fmi2SetFMUstate allocates beyond the isolator copy");
-    // 4 today (the derived Clone of the stepper's state: two history rings, two mode
-    // vectors); 0 once Isolator::clone_from reuses them
-    assert!(iso <= 4, "{iso}");
+    // Isolator::clone_from reuses the history buffers: a rollback allocates nothing
+    assert_eq!(iso, 0, "{iso}");
     assert_eq!(unsafe { fmi2FreeFMUstate(f.c, &mut s) }, fmi2OK);
 }
 

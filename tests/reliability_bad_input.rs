@@ -207,15 +207,15 @@ fn unknown_value_references_for_every_type_and_atomic_batches() {
             bad(&a, "GetString", &["fmi2GetString", "no String variables"], || fmi2GetString(c, &vr_, 1, sout.as_mut_ptr()));
             bad(&a, "SetString", &["fmi2SetString", "no String variables"], || fmi2SetString(c, &vr_, 1, [c"x".as_ptr()].as_ptr()));
         }
-        // input derivatives: only x1, x2, only order 1, only finite values
+        // input derivatives: only x1, x2, only orders 1 and 2, only finite values
         for v in [Var::F1, Var::F2, Var::Y, Var::M, Var::Alpha1, Var::MaxStep, Var::Horizon] {
             let name = v.info().name;
             bad(&a, "der of non-input", &["fmi2SetRealInputDerivatives", &format!("{name} is not an input"), "only be set for x1, x2"], || {
                 fmi2SetRealInputDerivatives(c, [vr(Var::X1), vr(v)].as_ptr(), 2, [1, 1].as_ptr(), [5.0, 1.0].as_ptr())
             });
         }
-        for order in [0, 2, 3, -1, i32::MAX, i32::MIN] {
-            bad(&a, "der order", &[&format!("derivative order {order} of x2 is not supported"), "allowed order 1"], || {
+        for order in [0, 3, -1, i32::MAX, i32::MIN] {
+            bad(&a, "der order", &[&format!("derivative order {order} of x2 is not supported"), "allowed orders 1 and 2"], || {
                 fmi2SetRealInputDerivatives(c, [vr(Var::X1), vr(Var::X2)].as_ptr(), 2, [1, order].as_ptr(), [5.0, 1.0].as_ptr())
             });
         }
@@ -399,11 +399,10 @@ fn out_of_range_cases() -> Vec<(Var, f64, &'static str)> {
         (Var::Alpha2, 2.0, "parameter alpha2 = 2 is out of range: allowed 0 < alpha2 < 1"),
         (Var::MaxStep, 0.0, "setting max_step = 0 is out of range: allowed finite max_step > 0 [s]"),
         (Var::MaxStep, -1e-5, "setting max_step = -1e-5 is out of range: allowed finite max_step > 0 [s]"),
-        // too large for the stiffest discrete mode of the default bushing
-        (Var::MaxStep, 1e-2, "setting max_step = 0.01 is out of range: allowed max_step * omega_max <= 1"),
         (Var::Horizon, -1.0, "parameter horizon = -1 is out of range: allowed finite horizon >= 0 [s] (0 = derived from the stop time)"),
-        // a mass so small that the default max_step is unstable: named as max_step with the formula
-        (Var::M, 1e-9, "max_step * omega_max <= 1 with omega_max^2 = (k1 + k2 + c1"),
+        // a mass so small that its internal mode needs more than 1e4 internal steps per max_step
+        // (m = 1e-9 kg runs with 630; a large max_step runs with substeps: not errors)
+        (Var::M, 1e-16, "stiffest internal mode (omega_max^2 = (k1 + k2 + c1"),
     ]
 }
 

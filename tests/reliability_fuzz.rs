@@ -791,13 +791,13 @@ impl Ctx {
         let n = self.r.pick(&[0, 1, 1, 2, 2, 3]);
         let (vrs, refs_ok) = self.vr_array(n, true);
         let vrs = vrs.map(|v| v.into_iter().map(|x| if self.r.chance(0.7) { self.r.pick(&[1u32, 2]) } else { x }).collect::<Vec<_>>());
-        let orders: Vec<i32> = (0..n).map(|_| if self.r.chance(0.9) { 1 } else { self.r.pick(&[0, 2, -1, i32::MAX]) }).collect();
+        let orders: Vec<i32> = (0..n).map(|_| if self.r.chance(0.9) { 1 } else { self.r.pick(&[0, 2, 3, -1, i32::MAX]) }).collect();
         let vals: Vec<f64> = (0..n).map(|_| if self.r.chance(0.9) { self.r.range(-1.0, 1.0) } else { self.r.pick(&SPECIALS) }).collect();
         let orders_null = n > 0 && self.r.chance(0.05);
         let mut valid = !orders_null && vrs.is_some();
         if let Some(v) = &vrs {
             for ((&vr, &o), &x) in v.iter().zip(&orders).zip(&vals) {
-                valid &= (vr == 1 || vr == 2) && o == 1 && x.is_finite();
+                valid &= (vr == 1 || vr == 2) && (o == 1 || o == 2) && x.is_finite();
             }
         }
         let _ = refs_ok;

@@ -90,6 +90,15 @@ ffi_fn! {
         i.model.exit_initialization()?;
         i.model.state = State::StepComplete;
         i.logger.event(&format!("fmi2ExitInitializationMode: at rest in static equilibrium at t = {:e}", i.model.time));
+        if let Some(iso) = &i.model.isolator {
+            if iso.substeps() > 1 {
+                // not an error: every valid parameter set runs, but the cost per max_step grows
+                i.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &format!(
+                    "the mass integration needs internal steps of {:e} s: {} per max_step = {:e} s (stability: h omega_max <= 1)",
+                    iso.grid_step(), iso.substeps(), i.model.max_step
+                ));
+            }
+        }
         Ok(fmi2OK)
     }
 }

@@ -80,9 +80,12 @@ pub const MAX_HORIZON_STEPS: f64 = 1e15;
 /// which the accuracy near kinks needs).
 pub const STABLE_OMEGA_H: f64 = 1.0;
 
-/// Largest number of internal steps per max_step (1e9: beyond, the parameters describe a
-/// mode faster than any double-precision time grid can follow).
-pub const MAX_SUBSTEPS: u64 = 1_000_000_000;
+/// Largest number of internal steps per max_step. The extremes of the valid range that a
+/// bushing model can mean need tens (m = 1e-6 kg: 31, k = 1e12 N/m: 22, alpha = 0.999: 36 at
+/// max_step = 1e-5 s); 1e4 keeps a communication step of max_step below ~1 ms of work, so a
+/// parameter set whose internal mode is faster than 1e-9 s is refused rather than left to
+/// stall the master.
+pub const MAX_SUBSTEPS: u64 = 10_000;
 
 /// Number of levels that get the start-up weights of the mass integration (after t0 and after
 /// a kink): Numerov's residual on `t^{b+2}` decays like `n^{b-4}`, below 1e-6 of its first
@@ -133,10 +136,22 @@ impl Settings {
                 allowed: "1e3 <= horizon_steps <= 1e15 (number of steps of max_step)",
             });
         }
-        if !(h / self.substeps(p) as f64 > 0.0) {
-            return Err(Error::Setting { name: "max_step", value: h, allowed: "a step the internal grid can resolve" });
+        if self.stability_ratio(p, h / MAX_SUBSTEPS as f64) > STABLE_OMEGA_H * STABLE_OMEGA_H {
+            return Err(Error::Setting {
+                name: "max_step",
+                value: h,
+                allowed: "a bushing whose stiffest internal mode (omega_max^2 = (k1 + k2 + c1 (delta/h)^alpha1 + c2 (delta/h)^alpha2)/m) the grid can follow with at most 1e4 internal steps per max_step: the parameters (a tiny m, a huge k or c) make it faster than that",
+            });
         }
         Ok(())
+    }
+
+    /// `(h omega_max)^2` at the internal step h (see [`Settings::substeps`]).
+    fn stability_ratio(&self, p: &Params, h: f64) -> f64 {
+        let d_nyq = |a: f64| -> f64 {
+            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
+        };
+        h * h * (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m
     }
 
     /// Number of internal steps per `max_step`: the smallest `q` with
@@ -146,12 +161,7 @@ impl Settings {
     /// the largest `|s|` the convolution quadrature gives `s^a`). Numerov is stable for
     /// `(omega h)^2 < 6`; the bound keeps a margin and the stiff mode resolved.
     pub fn substeps(&self, p: &Params) -> u64 {
-        let d_nyq = |a: f64| -> f64 {
-            super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
-        };
-        let omega_h2 = |h: f64| {
-            h * h * (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m
-        };
+        let omega_h2 = |h: f64| self.stability_ratio(p, h);
         let lim = STABLE_OMEGA_H * STABLE_OMEGA_H;
         let mut q = 1u64;
         // omega_h2 grows at least like h^(2 - max a) > h^1: a geometric search, then exact
@@ -509,7 +519,7 @@ struct Interval {
 
 /// The response of every level of an interval to a unit mismatch `e_c` of input c at its
 /// end (derived from the parameters, the grid and the interval's position; never serialized).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq, Default)]
 struct IntervalResponse {
     /// what it was computed for: number of levels, exponent of the input shape, and (for
     /// intervals after the start-up, which all have the same response) None, else n_start
@@ -523,6 +533,49 @@ struct IntervalResponse {
     /// (per element, per mode, per input) and of their sum `far`
     dmodes: [Vec<[f64; 2]>; 2],
     dfar: [[f64; 2]; 2],
+}
+
+/// Levels of interval response held from the start (communication steps of up to this many
+/// internal steps never allocate; longer ones grow the buffers once).
+pub const PREALLOCATED_LEVELS: usize = 16;
+
+impl IntervalResponse {
+    fn with_capacity(m: usize) -> Self {
+        IntervalResponse {
+            dv: Vec::with_capacity(m),
+            dy: Vec::with_capacity(m),
+            df: Vec::with_capacity(m),
+            dfo: Vec::with_capacity(m),
+            ..IntervalResponse::default()
+        }
+    }
+}
+
+impl Clone for IntervalResponse {
+    fn clone(&self) -> Self {
+        let mut r = IntervalResponse::default();
+        r.clone_from(self);
+        r
+    }
+    /// Reuses the buffers (rollbacks allocate nothing once they have their size).
+    fn clone_from(&mut self, src: &Self) {
+        self.key = src.key;
+        self.dv.clone_from(&src.dv);
+        self.dy.clone_from(&src.dy);
+        self.df.clone_from(&src.df);
+        self.dfo.clone_from(&src.dfo);
+        self.dmodes[0].clone_from(&src.dmodes[0]);
+        self.dmodes[1].clone_from(&src.dmodes[1]);
+        self.dfar = src.dfar;
+    }
+}
+
+/// Which response the pending interval uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RespKind {
+    None,
+    Steady,
+    Own,
 }
 
 /// A kink of the inputs at a grid node after the start: the master's slope for the step
@@ -653,16 +706,19 @@ impl Clone for IsolatorState {
 pub struct Isolator {
     st: IsolatorState,
     kernel: Arc<Kernel>,
-    /// the response of the interval `st.interval` (rebuilt from it on restore)
-    resp: Option<Arc<IntervalResponse>>,
     /// the response of intervals after the start-up, which depends only on their length:
-    /// computed once, shared by every such interval
-    steady: Option<Arc<IntervalResponse>>,
+    /// computed once per length, used by every such interval
+    steady: IntervalResponse,
+    /// the response of an interval that is not steady (the first ones, off-node starts)
+    own: IntervalResponse,
+    /// which of the two belongs to `st.interval` (rebuilt from it on restore); the buffers
+    /// are reused, so no interval allocates once they have their size
+    resp_kind: RespKind,
 }
 
 impl Clone for Isolator {
     fn clone(&self) -> Self {
-        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), resp: self.resp.clone(), steady: self.steady.clone() }
+        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), steady: self.steady.clone(), own: self.own.clone(), resp_kind: self.resp_kind }
     }
     /// Reuses the history buffers (no allocation for a rollback into an existing copy).
     fn clone_from(&mut self, src: &Self) {
@@ -670,8 +726,9 @@ impl Clone for Isolator {
         if !Arc::ptr_eq(&self.kernel, &src.kernel) {
             self.kernel = src.kernel.clone();
         }
-        self.resp.clone_from(&src.resp);
         self.steady.clone_from(&src.steady);
+        self.own.clone_from(&src.own);
+        self.resp_kind = src.resp_kind;
     }
 }
 
@@ -703,9 +760,15 @@ impl TryFrom<IsolatorState> for Isolator {
             }
         }
         check_state(&mut st)?;
-        let mut iso = Isolator { st, kernel, resp: None, steady: None };
+        let mut iso = Isolator {
+            st,
+            kernel,
+            steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
+            own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
+            resp_kind: RespKind::None,
+        };
         if let Some(iv) = iso.st.interval {
-            iso.resp = Some(iso.response_for(&iv));
+            iso.response_for(&iv);
         }
         Ok(iso)
     }
@@ -914,7 +977,13 @@ impl Isolator {
             kinks_until: 0,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
-        Ok(Isolator { st, kernel, resp: None, steady: None })
+        Ok(Isolator {
+            st,
+            kernel,
+            steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
+            own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
+            resp_kind: RespKind::None,
+        })
     }
 
     /// The largest input displacement [m] (value plus its continuation over a step) the
@@ -996,7 +1065,7 @@ impl Isolator {
         };
         let mut jac = [[0.0; 2]; 3];
         for j in 0..2 {
-            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, &self.resp) {
+            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
                 let jl = (self.st.n - iv.n_start) as usize;
                 Outputs { f1: r.dfo[jl][0][j], f2: r.dfo[jl][1][j], y: r.dy[jl][j] }
             } else if let Some(p) = &self.st.pending {
@@ -1340,17 +1409,21 @@ impl Isolator {
     /// the two-step state) and `u0 = 0`.
     /// Solved once per input for `e_c = 1`: O(M^2) per interval of M levels. The interval is
     /// shorter than the exact recent window, so the far-history modes have not seen it.
-    fn interval_response(&self, n_start: u64, m_lv: usize, t_a: f64, q: i32, key: (usize, i32, Option<u64>)) -> IntervalResponse {
+    fn interval_response(&self, iv: &mut IntervalResponse, n_start: u64, m_lv: usize, t_a: f64, q: i32, key: (usize, i32, Option<u64>)) {
         let hc = self.grid_time(n_start + m_lv as u64) - t_a;
-        let mut iv = IntervalResponse {
-            key,
-            dv: vec![[[0.0; 2]; 2]; m_lv],
-            dy: vec![[0.0; 2]; m_lv],
-            df: vec![[0.0; 2]; m_lv],
-            dfo: vec![[[0.0; 2]; 2]; m_lv],
-            dmodes: [Vec::new(), Vec::new()],
-            dfar: [[0.0; 2]; 2],
-        };
+        // the buffers are reused: no allocation once they have their size
+        iv.key = key;
+        for v in [&mut iv.dy, &mut iv.df] {
+            v.clear();
+            v.resize(m_lv, [0.0; 2]);
+        }
+        for v in [&mut iv.dv, &mut iv.dfo] {
+            v.clear();
+            v.resize(m_lv, [[0.0; 2]; 2]);
+        }
+        iv.dmodes[0].clear();
+        iv.dmodes[1].clear();
+        iv.dfar = [[0.0; 2]; 2];
         for c in 0..2 {
             for j in 0..m_lv {
                 let level = n_start + 1 + j as u64;
@@ -1397,7 +1470,8 @@ impl Isolator {
         if self.st.settings.memory == Memory::Compressed && n_end >= n_start + 1 + RECENT as u64 {
             for i in 0..2 {
                 let k = &self.kernel.el[i];
-                let mut dm = vec![[0.0; 2]; k.far_d.len()];
+                let mut dm = std::mem::take(&mut iv.dmodes[i]);
+                dm.resize(k.far_d.len(), [0.0; 2]);
                 for (mi, d) in k.far_d.iter().enumerate() {
                     let r = 1.0 - d;
                     for c in 0..2 {
@@ -1415,31 +1489,47 @@ impl Isolator {
                 iv.dmodes[i] = dm;
             }
         }
-        iv
+    }
+
+    /// The response of the pending interval, if it has one.
+    fn resp(&self) -> Option<&IntervalResponse> {
+        match self.resp_kind {
+            RespKind::None => None,
+            RespKind::Steady => Some(&self.steady),
+            RespKind::Own => Some(&self.own),
+        }
     }
 
     /// The response for the interval `iv` (which ends at the pending level n+1): the shared
     /// steady one when the interval starts on a grid node after the start-up (levels > 2: no
     /// starting values inside, and its response depends on nothing but its length), else
     /// computed for it.
-    fn response_for(&self, iv: &Interval) -> Arc<IntervalResponse> {
+    fn response_for(&mut self, iv: &Interval) {
         let m_lv = (self.st.n + 1 - iv.n_start) as usize;
         let q = if iv.input.ddx == [0.0, 0.0] { 2 } else { 3 };
         let on_node = iv.t_a == self.grid_time(iv.n_start) || (iv.t_a - self.grid_time(iv.n_start)).abs() <= snap_tolerance(self.st.h, iv.t_a);
         let key = (m_lv, q, if iv.n_start >= 2 && on_node { None } else { Some(iv.n_start) });
-        if let Some(r) = &self.steady {
-            if r.key == key {
-                return r.clone();
+        let t_a = if on_node { self.grid_time(iv.n_start) } else { iv.t_a };
+        if key.2.is_none() {
+            if self.steady.key != key || self.steady.dy.len() != m_lv {
+                let mut buf = std::mem::take(&mut self.steady);
+                self.interval_response(&mut buf, iv.n_start, m_lv, t_a, q, key);
+                self.steady = buf;
             }
+            self.resp_kind = RespKind::Steady;
+        } else {
+            let mut buf = std::mem::take(&mut self.own);
+            self.interval_response(&mut buf, iv.n_start, m_lv, t_a, q, key);
+            self.own = buf;
+            self.resp_kind = RespKind::Own;
         }
-        Arc::new(self.interval_response(iv.n_start, m_lv, if on_node { self.grid_time(iv.n_start) } else { iv.t_a }, q, key))
     }
 
     /// The pending level with the master's value `x` at its time: through the interval's
     /// response when the interval holds several levels, else the level's own affine
     /// dependence on its inputs.
     fn pending_with(&self, p: &Level, x: [f64; 2]) -> Level {
-        match (&self.st.interval, &self.resp) {
+        match (&self.st.interval, self.resp()) {
             (Some(iv), Some(iv_resp)) => {
                 let e = [x[0] - iv.x_end[0], x[1] - iv.x_end[1]];
                 let j = (self.st.n - iv.n_start) as usize;
@@ -1464,7 +1554,13 @@ impl Isolator {
     /// The committed levels of the interval with the master's end value `x` (the pending
     /// level is done by `pending_with`): ring of recent values, two-step state, outputs.
     fn apply_interval(&mut self, x: [f64; 2]) {
-        let (Some(rec), Some(iv)) = (self.st.interval.take(), self.resp.take()) else { return };
+        let kind = std::mem::replace(&mut self.resp_kind, RespKind::None);
+        let Some(rec) = self.st.interval.take() else { return };
+        let iv = match kind {
+            RespKind::None => return,
+            RespKind::Steady => &self.steady,
+            RespKind::Own => &self.own,
+        };
         let e = [x[0] - rec.x_end[0], x[1] - rec.x_end[1]];
         if e == [0.0, 0.0] {
             return;
@@ -1657,7 +1753,8 @@ impl Isolator {
     /// <= hb` (k integer) that is at least `hb / 2`, so a master with a constant step that is
     /// not a multiple of `hb` still has every point on the grid; otherwise `hb`.
     fn first_grid_step(&self, dt: f64) -> f64 {
-        let hb = self.st.settings.internal_step(&self.st.params);
+        // max_step / substeps (cached: no allocation in the stepping loop)
+        let hb = self.st.settings.max_step / self.st.substeps as f64;
         let k = (dt / hb).round();
         if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.t0 + dt) {
             return hb;
@@ -1673,6 +1770,11 @@ impl Isolator {
     /// The internal grid step h.
     pub fn grid_step(&self) -> f64 {
         self.st.h
+    }
+
+    /// Internal steps per max_step (`Settings::substeps`).
+    pub fn substeps(&self) -> u64 {
+        self.st.substeps
     }
 
     fn set_grid(&mut self, h: f64) {
@@ -1762,7 +1864,7 @@ impl Isolator {
             self.commit(lvl);
         }
         self.st.interval = None;
-        self.resp = None;
+        self.resp_kind = RespKind::None;
         self.detect_kink(t_start, input);
         self.st.last_input = Some((t_start, *input));
         let xin = |t: f64| {
@@ -1795,12 +1897,8 @@ impl Isolator {
         if let Some(p) = &self.st.pending {
             if levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
                 let iv = Interval { n_start, t_a: t_start, input: *input, x_end: p.x };
-                let r = self.response_for(&iv);
-                if r.key.2.is_none() {
-                    self.steady = Some(r.clone());
-                }
+                self.response_for(&iv);
                 self.st.interval = Some(iv);
-                self.resp = Some(r);
             }
         }
         self.st.t = t_end;

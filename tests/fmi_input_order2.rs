@@ -1,0 +1,65 @@
+//! Order-2 input derivatives through fmi2SetRealInputDerivatives (this FMU's extension: FMI
+//! 2.0 has no attribute for it) and the substep warning, through the exported C functions,
+//! against the exact reference: with a communication step of 10 internal steps the second
+//! derivative brings the sub-stepped run from the O(H^3) input model to O(H^4).
+
+mod fmi_util;
+use fmi_util::*;
+use fractional_isolator::fmi::exports::*;
+use fractional_isolator::fmi::vars::Var;
+use fractional_isolator::reference::{exact_responses, Excitation};
+use fractional_isolator::Params;
+
+fn set_order2(f: &Fmu, vals: [f64; 2]) -> fmi2Status {
+    let v = [vr(Var::X1), vr(Var::X2)];
+    unsafe { fmi2SetRealInputDerivatives(f.c, v.as_ptr(), 2, [2, 2].as_ptr(), vals.as_ptr()) }
+}
+
+/// The step-like case at communication step 1e-4 s (max_step 1e-5 s): error against the
+/// exact reference with order 1 only and with orders 1 + 2.
+fn run(order2: bool) -> f64 {
+    let x1 = Excitation::step_like(0.0, 1e-3, 2e-3);
+    let h = 1e-4;
+    let n = 300;
+    let f = Fmu::new();
+    f.init(0.0, Some(n as f64 * h));
+    let mut got = vec![f.outputs()];
+    for k in 0..n {
+        let t = k as f64 * h;
+        assert_eq!(f.set(&[Var::X1, Var::X2], &[x1.value(t), 0.0]), fmi2OK);
+        assert_eq!(f.set_der(&[Var::X1, Var::X2], &[x1.derivative(t), 0.0]), fmi2OK);
+        if order2 {
+            // x'' of X (1 - e^{-t/T}) is -x'/T
+            assert_eq!(set_order2(&f, [-x1.derivative(t) / 2e-3, 0.0]), fmi2OK, "{:?}", f.messages());
+        }
+        assert_eq!(f.step(t, h), fmi2OK, "{:?}", f.messages());
+        assert_eq!(f.set(&[Var::X1], &[x1.value(t + h)]), fmi2OK);
+        got.push(f.outputs());
+    }
+    let ts: Vec<f64> = (0..=n).map(|k| k as f64 * h).collect();
+    let ex = exact_responses(&Params::default(), &x1, &Excitation::constant(0.0), &ts).unwrap();
+    let peak = ex.iter().map(|r| r.f1.abs().max(r.f2.abs())).fold(0.0, f64::max);
+    ex.iter().zip(&got).map(|(r, o)| (o[0] - r.f1).abs().max((o[1] - r.f2).abs())).fold(0.0, f64::max) / peak
+}
+
+#[test]
+fn order_two_input_derivatives_are_used() {
+    let e1 = run(false);
+    let e2 = run(true);
+    println!("communication step 1e-4 s, step-like: order 1 {e1:.2e}, orders 1 + 2 {e2:.2e}");
+    // the stepper's own test measures 5.0e-6 and 1.0e-7 for the same input model
+    assert!(e1 <= 1.5e-5 && e2 <= 3e-7, "{e1:e} {e2:e}");
+}
+
+#[test]
+fn substeps_are_logged_as_a_warning() {
+    let f = Fmu::new();
+    assert_eq!(f.setup(0.0, Some(0.01)), fmi2OK);
+    assert_eq!(f.enter(), fmi2OK);
+    assert_eq!(f.set(&[Var::Alpha1, Var::Alpha2], &[0.9, 0.9]), fmi2OK);
+    assert_eq!(f.exit(), fmi2OK, "{:?}", f.messages());
+    assert!(f.logged(&["mass integration needs internal steps", "per max_step"]), "{:?}", f.messages());
+    let g = Fmu::new();
+    g.init(0.0, Some(0.01));
+    assert!(!g.logged(&["mass integration needs internal steps"]), "{:?}", g.messages());
+}
