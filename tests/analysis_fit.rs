@@ -5,22 +5,8 @@ use fractional_isolator::analysis::spectrum::log_grid;
 use fractional_isolator::Params;
 use num_complex::Complex64;
 
-/// splitmix64 + Box–Muller: deterministic Gaussian noise.
-struct Rng(u64);
-impl Rng {
-    fn u(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self) -> f64 {
-        let (a, b) = (self.u(), self.u());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
+mod common;
+use common::Rng;
 
 /// "1 % noise" on both measured columns: magnitude x (1 + 0.01 g1), phase x (1 + 0.01 g2),
 /// g Gaussian (std 1).
@@ -199,7 +185,7 @@ fn k12_k11_noise_free_asymmetric_bushing() {
 #[test]
 fn random_bushings_noise_free() {
     let mut rng = Rng(20240604);
-    let lu = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + (hi / lo).ln() * rng.u()).exp();
+    let lu = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + (hi / lo).ln() * rng.open_unit()).exp();
     let n = 20;
     let mut ok = 0;
     let mut failures = Vec::new();
@@ -210,8 +196,8 @@ fn random_bushings_noise_free() {
             k2: lu(&mut rng, 5e5, 5e6),
             c1: lu(&mut rng, 1e4, 5e5),
             c2: lu(&mut rng, 1e4, 5e5),
-            alpha1: 0.05 + 0.55 * rng.u(),
-            alpha2: 0.05 + 0.55 * rng.u(),
+            alpha1: 0.05 + 0.55 * rng.open_unit(),
+            alpha2: 0.05 + 0.55 * rng.open_unit(),
         };
         let m = Measurement::synthesize(&truth, &grid(), &[Which::K12, Which::K11]).unwrap();
         let r = fit(&m, &FitOptions::default()).unwrap();

@@ -1,7 +1,9 @@
 //! Issue 5.3: FMU state get/set/free in any order, across instances, and the serialized
 //! format (versioned, length, CRC32): truncated, corrupted or foreign bytes give fmi2Error.
 
+mod common;
 mod fmi_util;
+use common::Rng;
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::snapshot::{HEADER, MAGIC};
@@ -140,17 +142,10 @@ fn truncated_corrupted_and_foreign_bytes_are_errors() {
     }
     assert!(g.logged(&["CRC32"]));
     // foreign bytes
-    for seed in 0..200u64 {
-        let mut x = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        let n = (seed as usize * 37) % (2 * good.len());
-        let b: Vec<u8> = (0..n)
-            .map(|_| {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                x as u8
-            })
-            .collect();
+    let mut rng = Rng(0xF0E1);
+    for _ in 0..200 {
+        let n = rng.below(2 * good.len());
+        let b: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
         assert_eq!(deserialize(&g, &b).0, fmi2Error);
         cases += 1;
     }
@@ -159,22 +154,54 @@ fn truncated_corrupted_and_foreign_bytes_are_errors() {
     v2[8] = 2;
     assert_eq!(deserialize(&g, &v2).0, fmi2Error);
     assert!(g.logged(&["format version 2"]));
-    // payload changed and checksum recomputed: either decodes to a consistent state or is
-    // rejected, never undefined behaviour; a decoded one must be usable or give fmi2Error
+    // payload changed and checksum recomputed: either rejected with a message, or decoded;
+    // a decoded state is set into a fresh instance and stepped, and every call answers with
+    // OK or with fmi2Error and a message naming it; the instance is usable afterwards
+    // (Reset, then a run bit-identical to a fresh instance's)
+    let fresh = {
+        let f = Fmu::new();
+        f.init(0.0, None);
+        run(&f, 0.0, H, 20)
+    };
+    let (mut decoded, mut restored, mut stepped) = (0, 0, 0);
     for i in (HEADER..good.len()).step_by(3) {
         let mut b = good.clone();
         b[i] = b[i].wrapping_add(0x55);
         let crc = crc32fast::hash(&b[HEADER..]);
         b[24..28].copy_from_slice(&crc.to_le_bytes());
+        g.clear_log();
         let (r, st) = deserialize(&g, &b);
-        if r == fmi2OK {
-            let h = Fmu::new();
-            let _ = unsafe { fmi2SetFMUstate(h.c, st) };
-            let _ = h.step(50.0 * H, H);
-            free(&g, st);
-        }
         cases += 1;
+        if r != fmi2OK {
+            assert_eq!(r, fmi2Error, "byte {i}");
+            assert!(g.logged(&["fmi2DeSerializeFMUstate"]), "byte {i}: {:?}", g.messages());
+            continue;
+        }
+        decoded += 1;
+        let h = Fmu::new();
+        let r = unsafe { fmi2SetFMUstate(h.c, st) };
+        free(&g, st);
+        if r == fmi2OK {
+            restored += 1;
+            let mut t = f64::NAN;
+            if unsafe { fmi2GetRealStatus(h.c, fmi2LastSuccessfulTime, &mut t) } == fmi2OK && h.step(t, H) == fmi2OK {
+                stepped += 1;
+                let (s, v) = h.get(&[fractional_isolator::fmi::vars::Var::F1]);
+                assert_eq!(s, fmi2OK, "byte {i}: {:?}", h.messages());
+                assert_eq!(v.len(), 1);
+            } else {
+                assert!(h.logged(&["fmi2"]), "byte {i}: an error without a message: {:?}", h.messages());
+            }
+        } else {
+            assert_eq!(r, fmi2Error, "byte {i}");
+            assert!(h.logged(&["fmi2SetFMUstate"]), "byte {i}: {:?}", h.messages());
+        }
+        assert_eq!(unsafe { fmi2Reset(h.c) }, fmi2OK, "byte {i}: {:?}", h.messages());
+        h.init(0.0, None);
+        assert_eq!(bits(&run(&h, 0.0, H, 20)), bits(&fresh), "byte {i}: instance not usable after the edited state");
     }
+    eprintln!("payload edits with a valid CRC: {decoded} decoded, {restored} accepted by fmi2SetFMUstate, {stepped} stepped");
+    assert!(decoded > 0, "no edited payload reached the decoder's success path");
     // buffer too small for SerializeFMUstate
     let mut small = vec![0 as fmi2Byte; good.len() - 1];
     assert_eq!(unsafe { fmi2SerializeFMUstate(f.c, s, small.as_mut_ptr(), small.len()) }, fmi2Error);

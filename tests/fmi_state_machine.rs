@@ -1,11 +1,45 @@
 //! Issue 5.1: every FMI 2.0 co-simulation function in every state; Reset from any state.
+//! Which call is allowed where comes from the test's own copy of the standard's table
+//! (`common::FMI2_CS_TABLE`), not from the code's `Func::allowed_in`.
 
+mod common;
 mod fmi_util;
+use common::{fmi2_allowed, COLUMNS, FMI2_CS_TABLE};
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::state::{Func, State};
 use fractional_isolator::fmi::types::*;
 use fractional_isolator::fmi::vars::Var;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+// counting allocator: bytes live on the current thread, to see whether fmi2FreeInstance
+// (which returns nothing) really freed the instance
+struct Counting;
+thread_local! {
+    static LIVE: Cell<i64> = const { Cell::new(0) };
+}
+fn add_live(d: i64) {
+    let _ = LIVE.try_with(|c| c.set(c.get() + d));
+}
+fn live() -> i64 {
+    LIVE.with(|c| c.get())
+}
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = System.alloc(l);
+        if !p.is_null() {
+            add_live(l.size() as i64);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        System.dealloc(p, l);
+        add_live(-(l.size() as i64));
+    }
+}
+#[global_allocator]
+static ALLOC: Counting = Counting;
 
 /// A fresh instance driven into `s` through legal calls.
 fn reach(s: State) -> Fmu {
@@ -47,14 +81,16 @@ fn invoke(func: Func, f: &mut Fmu) -> fmi2Status {
             Func::GetTypesPlatform | Func::GetVersion | Func::Instantiate => fmi2OK,
             Func::SetDebugLogging => fmi2SetDebugLogging(c, 0, 0, std::ptr::null()),
             Func::FreeInstance => {
-                let st = f.c;
-                // FreeInstance returns nothing: check by a following call whether it freed
-                let allowed = func.allowed_in(state_of(f));
-                fmi2FreeInstance(st);
-                if allowed {
+                // FreeInstance returns nothing: it freed the instance when the bytes live on
+                // this thread drop by at least the size of the instance
+                let before = live();
+                fmi2FreeInstance(c);
+                let freed = before - live();
+                if freed >= std::mem::size_of::<fractional_isolator::fmi::instance::Instance>() as i64 {
                     f.c = std::ptr::null_mut();
                     fmi2OK
                 } else {
+                    assert_eq!(freed, 0, "FreeInstance freed part of the instance");
                     fmi2Error
                 }
             }
@@ -68,12 +104,8 @@ fn invoke(func: Func, f: &mut Fmu) -> fmi2Status {
             Func::GetBoolean => fmi2GetBoolean(c, std::ptr::null(), 0, &mut i),
             Func::GetString => fmi2GetString(c, std::ptr::null(), 0, &mut cs),
             Func::SetReal => fmi2SetReal(c, &v1, 1, &1e-6),
-            Func::SetInteger => {
-                // memory is a fixed parameter: settable only before initialization is left
-                let st = state_of(f);
-                let r = fmi2SetInteger(c, &vm, 1, &1);
-                if st == State::StepComplete && r == fmi2Error { fmi2OK } else { r }
-            }
+            // memory is a fixed parameter: in StepComplete an argument error (expected_allowed)
+            Func::SetInteger => fmi2SetInteger(c, &vm, 1, &1),
             Func::SetBoolean => fmi2SetBoolean(c, std::ptr::null(), 0, &i),
             Func::SetString => fmi2SetString(c, std::ptr::null(), 0, &cs),
             Func::GetFMUstate => {
@@ -135,9 +167,12 @@ fn state_of(f: &Fmu) -> State {
     i.model.state
 }
 
-/// Status the standard prescribes for an allowed call with valid arguments.
-fn expected_allowed(func: Func) -> fmi2Status {
+/// Status the standard prescribes for an allowed call with the arguments `invoke` gives.
+fn expected_allowed(func: Func, st: State) -> fmi2Status {
     match func {
+        // the only Integer variable, memory, is a fixed parameter: not settable after
+        // initialization (an argument error, not an illegal call)
+        Func::SetInteger if st == State::StepComplete => fmi2Error,
         // optional capabilities this FMU does not provide
         Func::GetDirectionalDerivative | Func::GetRealOutputDerivatives => fmi2Error,
         // status kinds that cannot be retrieved (steps are synchronous): fmi2Discard
@@ -160,8 +195,13 @@ fn every_function_in_every_state() {
             assert_eq!(state_of(&f), st);
             f.clear_log();
             let r = invoke(func, &mut f);
-            if func.allowed_in(st) {
-                assert_eq!(r, expected_allowed(func), "{} in {st}: {:?}", func.name(), if f.c.is_null() { vec![] } else { f.messages() });
+            if fmi2_allowed(func.name(), st) {
+                let want = expected_allowed(func, st);
+                assert_eq!(r, want, "{} in {st}: {:?}", func.name(), if f.c.is_null() { vec![] } else { f.messages() });
+                if want == fmi2Error && func == Func::SetInteger {
+                    assert!(f.logged(&["memory", "fixed parameter"]), "{:?}", f.messages());
+                    assert_eq!(state_of(&f), st, "an argument error keeps the state");
+                }
             } else {
                 assert_eq!(r, fmi2Error, "{} in {st}", func.name());
                 let msg = format!("Illegal call sequence: {} not allowed in state {st}", func.name());
@@ -172,6 +212,24 @@ fn every_function_in_every_state() {
         }
     }
     assert_eq!(checked, 5 * 31);
+}
+
+/// The code's table (which the FMU enforces) against the test's copy of the standard, for
+/// all ten states, including those a synchronous FMU never reaches (StepInProgress, ...).
+#[test]
+fn the_fmus_table_is_the_standards_table() {
+    let names: Vec<&str> = Func::ALL.iter().map(|f| f.name()).collect();
+    let table: Vec<&str> = FMI2_CS_TABLE.iter().map(|(n, _)| *n).collect();
+    assert_eq!(names, table, "the 34 functions, in the order of fmi2Functions.h");
+    let mut wrong = Vec::new();
+    for &func in Func::ALL {
+        for st in COLUMNS {
+            if func.allowed_in(st) != fmi2_allowed(func.name(), st) {
+                wrong.push(format!("{} in {st}: FMU {}, standard {}", func.name(), func.allowed_in(st), fmi2_allowed(func.name(), st)));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
 }
 
 #[test]
@@ -201,10 +259,11 @@ fn reset_from_any_state_restores_start_values_time_and_gives_bit_identical_rerun
     for &st in &STATES {
         let f = reach(st);
         if st == State::InitializationMode || st == State::Instantiated {
-            let _ = f.set(&[Var::M, Var::X1], &[0.9, 3e-4]);
+            assert_eq!(f.set(&[Var::M, Var::X1], &[0.9, 3e-4]), fmi2OK, "{st}");
         }
         if st == State::StepComplete {
-            let _ = run(&f, 1e-5, 1e-5, 20);
+            // a run away from the start (run asserts every step OK)
+            run(&f, 1e-5, 1e-5, 20);
         }
         assert_eq!(unsafe { fmi2Reset(f.c) }, fmi2OK, "{st}");
         assert_eq!(state_of(&f), State::Instantiated);

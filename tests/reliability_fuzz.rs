@@ -25,7 +25,9 @@
 //! calls per case, default 150). A failure prints the seed of the case, which reproduces it
 //! with `FUZZ_SEED=<seed> FUZZ_CASES=1`.
 
+mod common;
 mod fmi_util;
+use common::{fmi2_allowed, Rng};
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::instance::Instance;
@@ -84,35 +86,6 @@ unsafe impl GlobalAlloc for Counting {
 }
 #[global_allocator]
 static ALLOC: Counting = Counting;
-
-// ---------------------------------------------------------------------------------------
-// random numbers (splitmix64)
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn pick<T: Copy>(&mut self, v: &[T]) -> T {
-        v[self.below(v.len())]
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-}
 
 const SPECIALS: [f64; 12] = [
     f64::NAN,
@@ -291,7 +264,7 @@ impl Ctx {
                 self.fail(format!("fmi2Error from {name} without an error message naming it: {new_msgs:?}"));
             }
         }
-        if !func.allowed_in(pre) {
+        if !fmi2_allowed(func.name(), pre) {
             self.stats.illegal += 1;
             if st != fmi2Status::fmi2Error || post != State::Error {
                 self.fail(format!("{} not allowed in {pre} gave {st:?}, state {post}", func.name()));
@@ -942,7 +915,7 @@ impl Ctx {
         let sn = self.snaps[j];
         // the exact size (through an uncounted, allowed-in-any-live-state call)
         let mut n = 0usize;
-        if !Func::SerializedFMUstateSize.allowed_in(shadow) {
+        if !func_allowed(Func::SerializedFMUstateSize, shadow) {
             let mut buf = vec![0 as fmi2Byte; 64];
             self.exec(k, Func::SerializeFMUstate, Expect::ArgError, "not allowed".into(), || unsafe { fmi2SerializeFMUstate(c, sn.s, buf.as_mut_ptr(), 64) });
             return;
@@ -1103,14 +1076,14 @@ impl Ctx {
     /// Frees every FMU state (through a live instance; one is made if needed) and instance.
     fn teardown(&mut self) {
         if !self.snaps.is_empty() {
-            if !self.slots.iter().any(|s| Func::FreeFMUstate.allowed_in(s.shadow)) {
+            if !self.slots.iter().any(|s| func_allowed(Func::FreeFMUstate, s.shadow)) {
                 let log: Box<Log> = Box::default();
                 let cb = callbacks(&*log as *const Log as *mut c_void);
                 let c = unsafe { fmi2Instantiate(c"cleanup".as_ptr(), fmi2CoSimulation, CString::new(GUID).unwrap().as_ptr(), null(), &cb, 0, 0) };
                 assert!(!c.is_null());
                 self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false });
             }
-            let k = self.slots.iter().position(|s| Func::FreeFMUstate.allowed_in(s.shadow)).unwrap();
+            let k = self.slots.iter().position(|s| func_allowed(Func::FreeFMUstate, s.shadow)).unwrap();
             while let Some(sn) = self.snaps.pop() {
                 let mut s = sn.s;
                 let c = self.slots[k].c;
@@ -1125,8 +1098,9 @@ impl Ctx {
     }
 }
 
+/// Whether the standard's table (the test's own copy) allows `f` in `s`.
 fn func_allowed(f: Func, s: State) -> bool {
-    f.allowed_in(s)
+    fmi2_allowed(f.name(), s)
 }
 
 fn env_u64(name: &str, default: u64) -> u64 {
