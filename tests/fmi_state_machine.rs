@@ -279,3 +279,11 @@ fn reset_from_any_state_restores_start_values_time_and_gives_bit_identical_rerun
         assert_eq!(bits(&rerun), bits(&reference), "rerun after Reset from {st} differs");
     }
 }
+
+#[test]
+fn every_row_of_the_table_has_ten_cells() {
+    for (name, row) in FMI2_CS_TABLE {
+        assert_eq!(row.split_whitespace().count(), COLUMNS.len(), "{name}");
+        assert!(row.split_whitespace().all(|c| c == "x" || c == "-"), "{name}");
+    }
+}

@@ -10,12 +10,16 @@
 //! - no panic escapes (catch_unwind around each call; a panic escaping an `extern "C"`
 //!   function would abort the process, which fails the test run too);
 //! - the status is a valid fmi2Status and the one expected: a call not allowed in the state
-//!   of an independent shadow state machine gives fmi2Error + "Illegal call sequence" and the
-//!   Error state; an allowed call with valid arguments gives its status (OK, or Discard for
+//!   of an independent shadow state machine (the standard's table as copied in
+//!   tests/common, not the code's `Func::allowed_in`) gives fmi2Error + "Illegal call
+//!   sequence" and the Error state; an allowed call with valid arguments gives its status (OK, or Discard for
 //!   the status kinds that do not exist) and its state transition; an allowed call with a bad
 //!   argument gives fmi2Error and leaves the state unchanged; every fmi2Error on a live
 //!   instance logs an error message naming the function;
 //! - the instance state equals the shadow state after every call;
+//! - payloads edited with a recomputed CRC are decoded, set into instances and stepped (the
+//!   run counts them and fails if a run of >= 300 cases has none); such a state may be
+//!   refused by fmi2SetFMUstate or fmi2DoStep (fmi2Error, state unchanged), nothing else;
 //! - no caught panic was reported by the FMU (message "caught panic");
 //! - fmi2FreeInstance always frees: at the end of every case every instance and FMU state is
 //!   freed and the bytes allocated on the test thread are back to where they were (a counting
@@ -153,6 +157,8 @@ struct Slot {
     shadow: State,
     /// parameters / experiment set to values that may fail fmi2ExitInitializationMode
     dirty: bool,
+    /// runs on a state restored from edited (and re-checksummed) bytes
+    mutated: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -160,12 +166,15 @@ struct Snap {
     s: fmi2FMUstate,
     state: State,
     dirty: bool,
+    /// decoded from edited bytes (or taken from an instance running such a state)
+    mutated: bool,
 }
 
 struct Blob {
     bytes: Vec<u8>,
     state: State,
     dirty: bool,
+    mutated: bool,
 }
 
 fn actual_state(c: fmi2Component) -> State {
@@ -185,14 +194,17 @@ struct Stats {
     illegal: u64,
     instances: u64,
     steps_ok: u64,
-    internal_errors: u64,
-    /// steps refused by the stepper before any change (argument errors)
-    refused_steps: u64,
+    /// valid steps refused before any change, by reason: past the design horizon, a step
+    /// too small to advance the time
+    refused_steps: [u64; 2],
+    /// steps on an instance running an edited state that the FMU refused (state unchanged)
+    refused_mutated_steps: u64,
     deserialized_mutated_ok: u64,
     deserialize_rejected: u64,
-    /// solver errors by kind: past the design horizon, a step too small to advance the
-    /// time, a non-finite input (no heap: the leak check counts every byte)
-    internal_kinds: [u64; 3],
+    /// fmi2SetFMUstate of an edited state: accepted, refused with fmi2Error
+    set_mutated: [u64; 2],
+    /// successful DoSteps of an instance running an edited state
+    steps_mutated: u64,
 }
 
 /// What the caller knows about a call that is allowed in the shadow state.
@@ -204,9 +216,14 @@ enum Expect {
     ArgError,
     /// not known in advance: `Ok(..)` or an argument error
     Either(fmi2Status, State),
-    /// valid arguments, but the solver may fail (fmi2Error + Error state)
-    OkOrInternal(fmi2Status, State),
+    /// a valid step: this status and state, or refused before anything changes (fmi2Error,
+    /// state unchanged) past the design horizon or when the step is too small to advance
+    /// the time; on an edited state, any refusal that leaves the state unchanged
+    Step(fmi2Status, State),
 }
+
+/// Why the FMU refuses a step with valid arguments: the messages of the two cases.
+const STEP_REFUSALS: [&str; 2] = ["design horizon", "must be finite and > 0"];
 
 struct Ctx {
     r: Rng,
@@ -298,29 +315,16 @@ impl Ctx {
                     self.fail(format!("{} gave {st:?}, expected {s:?} or fmi2Error", func.name()))
                 }
             }
-            Expect::OkOrInternal(s, n) => {
+            Expect::Step(s, n) => {
+                let reason = STEP_REFUSALS.iter().position(|r| new_msgs.iter().any(|m| m.2.contains(r)));
                 if st == s {
                     n
-                } else if st == fmi2Status::fmi2Error
-                    && post == pre
-                    && new_msgs.iter().any(|m| ["design horizon", "must be finite and > 0"].iter().any(|k| m.2.contains(k)))
-                {
-                    // a step the stepper refuses before anything changes: an argument error
-                    self.stats.refused_steps += 1;
+                } else if st == fmi2Status::fmi2Error && post == pre && reason.is_some() {
+                    self.stats.refused_steps[reason.unwrap()] += 1;
                     pre
-                } else if st == fmi2Status::fmi2Error && post == State::Error {
-                    self.stats.internal_errors += 1;
-                    if let Some(m) = new_msgs.iter().find(|m| m.2.contains("the solver failed")) {
-                        let kind = ["design horizon", "must be finite and > 0", "input"].iter().position(|k| m.2.contains(k));
-                        match kind {
-                            Some(i) => self.stats.internal_kinds[i] += 1,
-                            None => self.fail(format!("unexpected solver error: {}", m.2)),
-                        }
-                    }
-                    if !new_msgs.iter().any(|m| m.2.contains("the solver failed")) {
-                        self.fail(format!("{} entered Error without a solver message: {new_msgs:?}", func.name()));
-                    }
-                    State::Error
+                } else if st == fmi2Status::fmi2Error && post == pre && self.slots[k].mutated {
+                    self.stats.refused_mutated_steps += 1;
+                    pre
                 } else {
                     self.fail(format!("{} with valid arguments gave {st:?} (state {post}): {new_msgs:?}", func.name()))
                 }
@@ -393,7 +397,7 @@ impl Ctx {
             self.fail("fmi2Instantiate accepted invalid arguments".into());
         }
         self.stats.instances += 1;
-        self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false });
+        self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false, mutated: false });
         if actual_state(c) != State::Instantiated {
             self.fail("new instance not in Instantiated".into());
         }
@@ -450,9 +454,10 @@ impl Ctx {
             match shadow {
                 State::Instantiated => self.r.pick(&[2, 3, 10, 3]),
                 State::InitializationMode => self.r.pick(&[4, 10, 10, 4]),
-                State::StepComplete => self.r.pick(&[6, 6, 6, 6, 6, 6, 10, 11, 14, 15, 16, 7, 9, 17]),
-                State::Terminated => self.r.pick(&[8, 9, 15, 1]),
-                _ => self.r.pick(&[8, 17, 9, 1]),
+                // 9, 16, 20, 17: get, serialize, deserialize (exact or edited bytes), set states
+                State::StepComplete => self.r.pick(&[6, 6, 6, 6, 6, 6, 10, 11, 14, 15, 16, 7, 9, 17, 20]),
+                State::Terminated => self.r.pick(&[8, 9, 15, 1, 16, 20]),
+                _ => self.r.pick(&[8, 17, 9, 1, 20]),
             }
         } else {
             self.r.below(30)
@@ -518,6 +523,7 @@ impl Ctx {
                 self.exec(k, Func::Reset, Expect::Ok(fmi2Status::fmi2OK, State::Instantiated), String::new(), || unsafe { fmi2Reset(c) });
                 if self.slots[k].shadow == State::Instantiated {
                     self.slots[k].dirty = false;
+                    self.slots[k].mutated = false;
                 }
             }
             9 => self.get_fmu_state(k),
@@ -620,7 +626,6 @@ impl Ctx {
 
     fn do_step(&mut self, k: usize) {
         let c = self.slots[k].c;
-        let shadow = self.slots[k].shadow;
         let m = model_of(c);
         let (time, stop) = (m.time, m.stop_time);
         let r = &mut self.r;
@@ -640,16 +645,18 @@ impl Ctx {
         let valid = t_ok && h_ok && stop_ok;
         // a tiny but valid step (5e-324) is fine; huge valid steps without a stop time are
         // refused by the design horizon (internal error) rather than run for hours
-        let e = if valid { Expect::OkOrInternal(fmi2Status::fmi2OK, State::StepComplete) } else { Expect::ArgError };
+        let e = if valid { Expect::Step(fmi2Status::fmi2OK, State::StepComplete) } else { Expect::ArgError };
         let st = self.exec(k, Func::DoStep, e, format!("t {t:e} (time {time:e}) h {h:e} stop {stop:?}"), || unsafe { fmi2DoStep(c, t, h, fmi2True) });
         if st == fmi2Status::fmi2OK {
             self.stats.steps_ok += 1;
+            if self.slots[k].mutated {
+                self.stats.steps_mutated += 1;
+            }
             let t_new = model_of(c).time;
             if !((t_new - (time + h)).abs() <= time_tol(time + h)) {
                 self.fail(format!("time after a step of {h:e} from {time:e} is {t_new:e}"));
             }
         }
-        let _ = shadow;
     }
 
     fn set_real(&mut self, k: usize) {
@@ -757,7 +764,7 @@ impl Ctx {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
         let n = self.r.pick(&[0, 1, 1, 2, 2, 3]);
-        let (vrs, refs_ok) = self.vr_array(n, true);
+        let (vrs, _) = self.vr_array(n, true);
         let vrs = vrs.map(|v| v.into_iter().map(|x| if self.r.chance(0.7) { self.r.pick(&[1u32, 2]) } else { x }).collect::<Vec<_>>());
         let orders: Vec<i32> = (0..n).map(|_| if self.r.chance(0.9) { 1 } else { self.r.pick(&[0, 2, -1, i32::MAX]) }).collect();
         let vals: Vec<f64> = (0..n).map(|_| if self.r.chance(0.9) { self.r.range(-1.0, 1.0) } else { self.r.pick(&SPECIALS) }).collect();
@@ -768,7 +775,6 @@ impl Ctx {
                 valid &= (vr == 1 || vr == 2) && o == 1 && x.is_finite();
             }
         }
-        let _ = refs_ok;
         let e = if valid { Expect::Ok(fmi2Status::fmi2OK, shadow) } else { Expect::ArgError };
         let vp = vrs.as_ref().map_or(null(), |v| v.as_ptr());
         let op = if orders_null { null() } else { orders.as_ptr() };
@@ -820,7 +826,7 @@ impl Ctx {
     fn get_fmu_state(&mut self, k: usize) {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
-        let dirty = self.slots[k].dirty;
+        let (dirty, mutated) = (self.slots[k].dirty, self.slots[k].mutated);
         let mode = self.r.below(10);
         if mode == 0 {
             self.exec(k, Func::GetFMUstate, Expect::ArgError, "NULL".into(), || unsafe { fmi2GetFMUstate(c, null_mut()) });
@@ -835,6 +841,7 @@ impl Ctx {
                 }
                 self.snaps[j].state = shadow;
                 self.snaps[j].dirty = dirty;
+                self.snaps[j].mutated = mutated;
             }
         } else if self.snaps.len() < 6 {
             let mut s = null_mut();
@@ -843,7 +850,7 @@ impl Ctx {
                 if s.is_null() {
                     self.fail("GetFMUstate OK with NULL".into());
                 }
-                self.snaps.push(Snap { s, state: shadow, dirty });
+                self.snaps.push(Snap { s, state: shadow, dirty, mutated });
             } else if !s.is_null() {
                 self.fail("GetFMUstate failed but returned a state".into());
             }
@@ -855,11 +862,16 @@ impl Ctx {
         match self.pick_snap() {
             Some(j) if self.r.chance(0.92) => {
                 let sn = self.snaps[j];
-                let st = self.exec(k, Func::SetFMUstate, Expect::Ok(fmi2Status::fmi2OK, sn.state), format!("snap {j} ({})", sn.state), || unsafe {
-                    fmi2SetFMUstate(c, sn.s)
-                });
+                // an edited state may be refused (fmi2Error, instance unchanged)
+                let e = if sn.mutated { Expect::Either(fmi2Status::fmi2OK, sn.state) } else { Expect::Ok(fmi2Status::fmi2OK, sn.state) };
+                let allowed = func_allowed(Func::SetFMUstate, self.slots[k].shadow);
+                let st = self.exec(k, Func::SetFMUstate, e, format!("snap {j} ({}) mutated {}", sn.state, sn.mutated), || unsafe { fmi2SetFMUstate(c, sn.s) });
+                if sn.mutated && allowed {
+                    self.stats.set_mutated[(st != fmi2Status::fmi2OK) as usize] += 1;
+                }
                 if st == fmi2Status::fmi2OK {
                     self.slots[k].dirty = sn.dirty;
+                    self.slots[k].mutated = sn.mutated;
                 }
             }
             _ => {
@@ -938,7 +950,7 @@ impl Ctx {
             if buf[n..].iter().any(|&b| b as u8 != 0x5A) {
                 self.fail("SerializeFMUstate wrote past the state's size".into());
             }
-            self.blobs.push(Blob { bytes, state: sn.state, dirty: sn.dirty });
+            self.blobs.push(Blob { bytes, state: sn.state, dirty: sn.dirty, mutated: sn.mutated });
         }
     }
 
@@ -946,7 +958,7 @@ impl Ctx {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
         // the bytes
-        let (bytes, exact, origin): (Vec<u8>, bool, Option<(State, bool)>) = if self.blobs.is_empty() || self.r.chance(0.1) {
+        let (bytes, exact, origin): (Vec<u8>, bool, Option<(State, bool, bool)>) = if self.blobs.is_empty() || self.r.chance(0.1) {
             let n = self.r.below(3 * HEADER + 200);
             let mut b: Vec<u8> = (0..n).map(|_| self.r.next() as u8).collect();
             if b.len() >= 8 && self.r.chance(0.5) {
@@ -956,7 +968,7 @@ impl Ctx {
         } else {
             let j = self.r.below(self.blobs.len());
             let mut b = self.blobs[j].bytes.clone();
-            let origin = Some((self.blobs[j].state, self.blobs[j].dirty));
+            let origin = Some((self.blobs[j].state, self.blobs[j].dirty, self.blobs[j].mutated));
             match self.r.below(9) {
                 0 | 1 | 2 => (b, true, origin),
                 3 => {
@@ -1022,16 +1034,16 @@ impl Ctx {
             return;
         }
         let decoded = unsafe { &*(s as *const Snapshot) }.model.state;
-        let (state, dirty) = match origin {
-            Some((st0, d)) if exact => {
+        let (state, dirty, mutated) = match origin {
+            Some((st0, d, mutated)) if exact => {
                 if st0 != decoded {
                     self.fail(format!("deserialized state {decoded} differs from the serialized {st0}"));
                 }
-                (st0, d)
+                (st0, d, mutated)
             }
             _ => {
                 self.stats.deserialized_mutated_ok += 1;
-                (decoded, true)
+                (decoded, true, true)
             }
         };
         match reuse {
@@ -1041,12 +1053,13 @@ impl Ctx {
                 }
                 self.snaps[j].state = state;
                 self.snaps[j].dirty = dirty;
+                self.snaps[j].mutated = mutated;
             }
             None => {
                 if s.is_null() {
                     self.fail("DeSerializeFMUstate OK with NULL".into());
                 }
-                self.snaps.push(Snap { s, state, dirty });
+                self.snaps.push(Snap { s, state, dirty, mutated });
             }
         }
     }
@@ -1081,7 +1094,7 @@ impl Ctx {
                 let cb = callbacks(&*log as *const Log as *mut c_void);
                 let c = unsafe { fmi2Instantiate(c"cleanup".as_ptr(), fmi2CoSimulation, CString::new(GUID).unwrap().as_ptr(), null(), &cb, 0, 0) };
                 assert!(!c.is_null());
-                self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false });
+                self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false, mutated: false });
             }
             let k = self.slots.iter().position(|s| func_allowed(Func::FreeFMUstate, s.shadow)).unwrap();
             while let Some(sn) = self.snaps.pop() {
@@ -1137,12 +1150,13 @@ impl Stats {
         self.illegal += s.illegal;
         self.instances += s.instances;
         self.steps_ok += s.steps_ok;
-        self.internal_errors += s.internal_errors;
-        self.refused_steps += s.refused_steps;
+        self.refused_mutated_steps += s.refused_mutated_steps;
         self.deserialized_mutated_ok += s.deserialized_mutated_ok;
         self.deserialize_rejected += s.deserialize_rejected;
-        for i in 0..3 {
-            self.internal_kinds[i] += s.internal_kinds[i];
+        self.steps_mutated += s.steps_mutated;
+        for i in 0..2 {
+            self.refused_steps[i] += s.refused_steps[i];
+            self.set_mutated[i] += s.set_mutated[i];
         }
     }
 }
@@ -1173,13 +1187,22 @@ fn random_call_sequences_through_the_c_api() {
     }
     let s = &stats;
     eprintln!(
-        "fuzz: {} cases, {} calls ({} OK, {} Error of which {} illegal-call-sequence, {} Discard), {} instances, {} successful DoSteps, {} steps refused as argument errors, {} solver errors, {} deserializations rejected, {} mutated states decoded; no escaped or caught panic, no leak; {:.1} s (seed {:#x}, slowest case {:.2} s seed {:#x})",
-        s.cases, s.calls, s.ok, s.errors, s.illegal, s.discards, s.instances, s.steps_ok, s.refused_steps, s.internal_errors, s.deserialize_rejected, s.deserialized_mutated_ok,
+        "fuzz: {} cases, {} calls ({} OK, {} Error of which {} illegal-call-sequence, {} Discard), {} instances, {} successful DoSteps, {} deserializations rejected; no escaped or caught panic, no leak; {:.1} s (seed {:#x}, slowest case {:.2} s seed {:#x})",
+        s.cases, s.calls, s.ok, s.errors, s.illegal, s.discards, s.instances, s.steps_ok, s.deserialize_rejected,
         t0.elapsed().as_secs_f64(), seed0, slowest.0, slowest.1
     );
     eprintln!(
-        "  solver errors (Error state): {} past the design horizon, {} steps too small to advance the time, {} non-finite inputs",
-        s.internal_kinds[0], s.internal_kinds[1], s.internal_kinds[2]
+        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time",
+        s.refused_steps[0], s.refused_steps[1]
+    );
+    eprintln!(
+        "  edited payloads with a recomputed CRC: {} decoded, {} set into an instance ({} refused), {} DoSteps on them ({} refused)",
+        s.deserialized_mutated_ok, s.set_mutated[0], s.set_mutated[1], s.steps_mutated, s.refused_mutated_steps
     );
     assert!(s.steps_ok > 0 && s.illegal > 0 && s.instances > 0);
+    // the edited states reach the decoder's success path and are run (300 cases: 105
+    // decoded, 68 set, 130 steps; a rerun of one case may see none)
+    if cases >= 300 {
+        assert!(s.deserialized_mutated_ok > 0 && s.set_mutated[0] + s.set_mutated[1] > 0 && s.steps_mutated + s.refused_mutated_steps > 0, "edited states not exercised");
+    }
 }

@@ -117,10 +117,9 @@ pub const FMI2_CS_TABLE: [(&str, &str); 34] = [
 /// `state`. Panics on a name the table does not have.
 pub fn fmi2_allowed(name: &str, state: State) -> bool {
     let (_, row) = FMI2_CS_TABLE.iter().find(|(n, _)| *n == name).unwrap_or_else(|| panic!("{name} is not an FMI 2.0 co-simulation function"));
-    let cells: Vec<&str> = row.split_whitespace().collect();
-    assert_eq!(cells.len(), COLUMNS.len(), "row {name}");
+    debug_assert_eq!(row.split_whitespace().count(), COLUMNS.len(), "row {name}");
     let col = COLUMNS.iter().position(|&s| s == state).expect("state");
-    match cells[col] {
+    match row.split_whitespace().nth(col).unwrap_or_else(|| panic!("row {name} is short")) {
         "x" => true,
         "-" => false,
         c => panic!("cell {c:?} of {name}"),
