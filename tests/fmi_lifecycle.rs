@@ -96,15 +96,7 @@ fn memory_enumeration_get_set() {
     assert_eq!(unsafe { fmi2GetInteger(f.c, &v, 1, &mut m) }, fmi2OK);
     assert_eq!(m, 2);
     assert_eq!(f.exit(), fmi2OK);
-    let r = run(&f, 0.0, 1e-5, 50);
-    // full memory and compressed memory agree closely
-    let g = Fmu::new();
-    g.init(0.0, Some(1e-3));
-    let rc = run(&g, 0.0, 1e-5, 50);
-    let scale = 960.0;
-    for (a, b) in r.iter().zip(&rc) {
-        assert!((a[0] - b[0]).abs() < 1e-6 * scale && (a[1] - b[1]).abs() < 1e-6 * scale, "{a:?} {b:?}");
-    }
+    assert_eq!(f.step(0.0, 1e-5), fmi2OK, "{:?}", f.messages());
     // memory out of range is rejected at exit, naming it
     let h = Fmu::new();
     assert_eq!(unsafe { fmi2SetInteger(h.c, &v, 1, &3) }, fmi2OK);
@@ -340,4 +332,54 @@ fn input_derivatives_make_a_ramp_exact_at_the_end_of_the_step() {
     for i in 0..2 {
         assert!((oa[i] - ob[i]).abs() < 1e-9 * 96.0, "{oa:?} {ob:?}");
     }
+}
+
+/// Bound on max |F_full - F_compressed| / max |F| over 1e5 internal steps (see the test).
+/// Measured 6.8e-12 (max at t = 14.5 ms; 2.2e-12 over the second half).
+const FULL_VS_COMPRESSED_MAX: f64 = 3e-11;
+
+/// Full memory (memory = 2) against the compressed one (the default) through the FMU over
+/// 1 s = 1e5 internal steps of 1e-5 s (communication step 1e-4 s, 10 internal steps each),
+/// far beyond the 64 exact recent weights, so the result is carried by the far-history
+/// modes. Input: the step-like x1 plus a 0.1 mm 120 Hz sine on x2 for the whole second.
+#[test]
+fn full_and_compressed_memory_agree_over_1e5_internal_steps() {
+    let (h, n) = (1e-4, 10_000);
+    let input = |t: f64| {
+        let (x1, dx1) = step_like(t);
+        let w = 2.0 * std::f64::consts::PI * 120.0;
+        (x1, dx1, 1e-4 * (w * t).sin(), 1e-4 * w * (w * t).cos())
+    };
+    let go = |memory: i32| {
+        let f = Fmu::new();
+        assert_eq!(f.setup(0.0, Some(n as f64 * h)), fmi2OK);
+        assert_eq!(unsafe { fmi2SetInteger(f.c, &vr(Var::Memory), 1, &memory) }, fmi2OK);
+        assert_eq!(f.enter(), fmi2OK);
+        assert_eq!(f.exit(), fmi2OK, "{:?}", f.messages());
+        let mut out = Vec::with_capacity(n);
+        for i in 0..n {
+            let t = i as f64 * h;
+            let (x1, dx1, x2, dx2) = input(t);
+            assert_eq!(f.set(&[Var::X1, Var::X2], &[x1, x2]), fmi2OK);
+            assert_eq!(f.set_der(&[Var::X1, Var::X2], &[dx1, dx2]), fmi2OK);
+            assert_eq!(f.step(t, h), fmi2OK, "{:?}", f.messages());
+            out.push(f.outputs());
+        }
+        out
+    };
+    let (full, compressed) = (go(2), go(1));
+    let scale = full.iter().map(|o| o[0].abs().max(o[1].abs())).fold(0.0, f64::max);
+    let mut worst = (0.0f64, 0);
+    for (i, (a, b)) in full.iter().zip(&compressed).enumerate() {
+        let d = (a[0] - b[0]).abs().max((a[1] - b[1]).abs()) / scale;
+        if d > worst.0 {
+            worst = (d, i);
+        }
+    }
+    let late = full.iter().zip(&compressed).skip(n / 2).map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs())).fold(0.0, f64::max) / scale;
+    eprintln!("full vs compressed memory, 1e5 internal steps: max rel. difference {:.2e} at t = {:.4} s, {late:.2e} over the second half", worst.0, (worst.1 + 1) as f64 * h);
+    assert!(worst.0 <= FULL_VS_COMPRESSED_MAX, "{:.3e} at step {}", worst.0, worst.1);
+    // the comparison is not idle: F2 still swings over the second half (the sine on x2)
+    let (lo, hi) = full[n / 2..].iter().fold((f64::MAX, f64::MIN), |(lo, hi), o| (lo.min(o[1]), hi.max(o[1])));
+    assert!(hi - lo > 0.1 * scale, "F2 range {lo}..{hi}, scale {scale}");
 }
