@@ -9,7 +9,37 @@ use fractional_isolator::special::{gamma, hyp1f1_1, phi1};
 use fractional_isolator::{Error, Params};
 use num_complex::Complex64;
 use serde_json::Value;
-use std::time::Instant;
+
+// Bounds, each 3-10x the value measured today (printed with --nocapture), per case.
+/// vs the mpmath contour values: (case, max|dF|/max|F|, max|dy|/max|y|); measured
+/// step_like 1.4e-15 / 5.2e-16, resonant_sine 1.4e-14 / 1.4e-14, nondefault_both_sleeves
+/// 2.0e-15 / 5.4e-16, preloaded_sine 3.7e-16 / 6.6e-16.
+const CONTOUR_MAX: [(&str, f64, f64); 4] =
+    [("step_like", 7e-15, 3e-15), ("resonant_sine", 7e-14, 7e-14), ("nondefault_both_sleeves", 1e-14, 3e-15), ("preloaded_sine", 2e-15, 3e-15)];
+/// vs mpmath Talbot and de Hoog at t <= 5 ms; measured (both methods) step_like 9.7e-16 /
+/// 3.6e-16, resonant_sine 3.8e-15 / 2.5e-15, nondefault_both_sleeves 1.3e-15 / 2.8e-16,
+/// preloaded_sine 1.3e-16 / 1.2e-16.
+const SMALL_T_MAX: [(&str, f64, f64); 4] =
+    [("step_like", 5e-15, 2e-15), ("resonant_sine", 2e-14, 1.2e-14), ("nondefault_both_sleeves", 7e-15, 1.5e-15), ("preloaded_sine", 1e-15, 1e-15)];
+/// |lambda - lambda_mpmath| / |lambda|; measured 4.1e-18 .. 1.6e-17 (below one ulp).
+const LAMBDA_MAX: f64 = 1e-16;
+/// The four values of model.md (15 digits); measured 3.8e-15.
+const MODEL_MD_MAX: f64 = 2e-14;
+/// 1F1(1; b; z) vs mpmath, relative to the size of its parts; measured 7.8e-14.
+const HYP1F1_MAX: f64 = 4e-13;
+/// Gamma vs mpmath for x <= 30 / x > 30; measured 4.2e-15 / 1.0e-13.
+const GAMMA_MAX: (f64, f64) = (2e-14, 5e-13);
+/// |F(1e-12 s) - F(0)| / (k0 1 mm), continuity at the start (~ t^(1 - alpha)); measured
+/// step_like 9.6e-9, resonant_sine 1.3e-8, nondefault_both_sleeves 1.0e-6, preloaded_sine 1.5e-9.
+const CONTINUITY_MAX: [(&str, f64); 4] = [("step_like", 5e-8), ("resonant_sine", 7e-8), ("nondefault_both_sleeves", 5e-6), ("preloaded_sine", 7e-9)];
+/// Default bushing, step-like input, t -> inf: (t, |creep ratio - 1|, |y/y_inf - 1|);
+/// measured ratio - 1 = 3.0e-4, 3.0e-6, 3.0e-8, 3.0e-10, -9.8e-12 (the next term, ~1/t) and
+/// |y/y_inf - 1| = 1.4e-9, 7.8e-14, then 4.4e-16 at t = 1, 1e2, 1e4, 1e6, 1e8 s.
+const CREEP_MAX: [(f64, f64, f64); 5] = [(1.0, 1.5e-3, 1e-8), (1e2, 1.5e-5, 5e-13), (1e4, 1.5e-7, 3e-15), (1e6, 1.5e-9, 3e-15), (1e8, 5e-11, 3e-15)];
+/// Heavily damped set (alpha = 0.9): |(F2 - k0 X)/creep - 1| at t; measured 3.6e-3, 8.8e-4.
+const HEAVY_CREEP_MAX: [(f64, f64); 2] = [(1e3, 2e-2), (1e4, 5e-3)];
+/// phi1 vs mpmath; measured 4.8e-14.
+const PHI1_MAX: f64 = 2.5e-13;
 
 fn load(name: &str) -> Value {
     let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -65,11 +95,12 @@ fn oracle_matches_mpmath_contour_values() {
         let case = case_by_name(j["name"].as_str().unwrap());
         check_definition(&case, j);
         let (ef, ey) = compare(&case, j["values"].as_array().unwrap());
-        println!("{:<24} vs mpmath contour: max|dF|/max|F| = {ef:.2e}, max|dy|/max|y| = {ey:.2e}", case.name);
-        assert!(ef <= 1e-8 && ey <= 1e-8, "{}: {ef:e} {ey:e}", case.name);
+        let dl = (case.params.root().unwrap().lambda - c(&j["lambda"])).norm() / c(&j["lambda"]).norm();
+        println!("{:<24} vs mpmath contour: max|dF|/max|F| = {ef:.2e}, max|dy|/max|y| = {ey:.2e}, |dlambda|/|lambda| = {dl:.1e}", case.name);
+        let (_, bf, by) = CONTOUR_MAX.iter().find(|b| b.0 == case.name).unwrap();
+        assert!(ef <= *bf && ey <= *by, "{}: {ef:e} {ey:e}", case.name);
         // the pole of the oracle is the independent one of the script
-        let lam = case.params.root().unwrap().lambda;
-        assert!((lam - c(&j["lambda"])).norm() <= 1e-10 * lam.norm());
+        assert!(dl <= LAMBDA_MAX, "{}: {dl:e}", case.name);
     }
 }
 
@@ -81,7 +112,8 @@ fn oracle_matches_talbot_and_de_hoog_at_small_t() {
         for method in ["talbot", "dehoog"] {
             let (ef, ey) = compare(&case, j["small_t"][method].as_array().unwrap());
             println!("{:<24} vs mpmath {method:<6} (t <= 5 ms): {ef:.2e} / {ey:.2e}", case.name);
-            assert!(ef <= 1e-7 && ey <= 1e-7, "{} {method}: {ef:e} {ey:e}", case.name);
+            let (_, bf, by) = SMALL_T_MAX.iter().find(|b| b.0 == case.name).unwrap();
+            assert!(ef <= *bf && ey <= *by, "{} {method}: {ef:e} {ey:e}", case.name);
         }
     }
 }
@@ -106,7 +138,7 @@ fn model_md_reference_values() {
         println!("model.md {}({} ms) = {got:.15} (want {v:.15}), rel {rel:.1e}", if is_f2 { "F2" } else { "F1" }, t * 1e3);
         worst = worst.max(rel);
     }
-    assert!(worst <= 1e-9, "{worst:e}");
+    assert!(worst <= MODEL_MD_MAX, "{worst:e}");
 }
 
 #[test]
@@ -126,7 +158,9 @@ fn limits_preload_at_zero_and_static_stiffness_at_infinity() {
             assert!(d < last && d < 5e-2, "{} t={t}: {d:e}", case.name);
             last = d;
         }
-        assert!(last < 1e-5, "{}: {last:e} at t = 1e-12", case.name);
+        println!("{:<24} |F(1e-12) - F(0)| / (k0 1 mm) = {last:.2e}", case.name);
+        let (_, bound) = CONTINUITY_MAX.iter().find(|b| b.0 == case.name).unwrap();
+        assert!(last <= *bound, "{}: {last:e} at t = 1e-12", case.name);
     }
     // step-like input: t -> inf gives the static stiffness, F1 -> -k0 X, F2 -> k0 X,
     // y -> y0(X, 0). The approach is the slow fractional creep: K11(s) = k0 + kappa s^a + ...
@@ -144,11 +178,9 @@ fn limits_preload_at_zero_and_static_stiffness_at_infinity() {
         let ratio = -(r.f1 + k0x) / creep;
         let d = (r.f1 / k0x + 1.0).abs();
         let dy = (r.y / p.equilibrium_y(1e-3, 0.0) - 1.0).abs();
-        println!("step-like at t = {t:e} s: |F1/(k0 X) + 1| = {d:.3e}, creep ratio {ratio:.4}, |y/y_inf - 1| = {dy:.1e}");
-        assert!(d < prev && (ratio - 1.0).abs() < 0.5 && dy < 1e-6, "t = {t}: {d:e} {ratio} {dy:e}");
-        if t >= 1e8 {
-            assert!((ratio - 1.0).abs() < 1e-3 && d < 1e-2, "{ratio}");
-        }
+        println!("step-like at t = {t:e} s: |F1/(k0 X) + 1| = {d:.3e}, creep ratio - 1 = {:.1e}, |y/y_inf - 1| = {dy:.1e}", ratio - 1.0);
+        let (_, ratio_max, dy_max) = CREEP_MAX.iter().find(|b| b.0 == t).unwrap();
+        assert!(d < prev && (ratio - 1.0).abs() <= *ratio_max && dy <= *dy_max, "t = {t}: {d:e} {ratio} {dy:e}");
         prev = d;
     }
 }
@@ -182,9 +214,19 @@ fn heavily_damped_set_uses_the_root() {
     assert!(p.pole().is_err());
     let x1 = Excitation::step_like(0.0, 1e-3, 2e-3);
     let x2 = Excitation::constant(0.0);
-    let r = exact_responses(&p, &x1, &x2, &[1e-3, 1e-2, 1e3]).unwrap();
-    assert!(r.iter().all(|r| r.f1.is_finite() && r.f2.is_finite()));
-    assert!((r[2].f2 / (p.k0() * 1e-3) - 1.0).abs() < 1e-2, "{:?}", r[2]);
+    // long times: F2 - k0 X -> kappa X t^-a / Gamma(1 - a), the creep of
+    // K12(s) = k0 + kappa s^a + O(s^2a), kappa = (c1 k2^2 + c2 k1^2)/(k1 + k2)^2
+    let kappa = (p.c1 * p.k2 * p.k2 + p.c2 * p.k1 * p.k1) / (p.k1 + p.k2).powi(2);
+    for t in [1e3, 1e4, 1e6] {
+        let r = exact_response(&p, &x1, &x2, t).unwrap();
+        let creep = kappa * 1e-3 * t.powf(-p.alpha1) / gamma(1.0 - p.alpha1);
+        let ratio = (r.f2 - p.k0() * 1e-3) / creep;
+        println!("heavily damped, t = {t:e}: (F2 - k0 X) / creep - 1 = {:.2e}", ratio - 1.0);
+        // at t = 1e6 s the ratio is 1.025 (the oracle's error there, ~3e-7 k0 X): not asserted
+        if let Some((_, bound)) = HEAVY_CREEP_MAX.iter().find(|b| b.0 == t) {
+            assert!((ratio - 1.0).abs() <= *bound, "t = {t}: {ratio}");
+        }
+    }
 }
 
 #[test]
@@ -206,34 +248,26 @@ fn special_functions_match_mpmath() {
         }
     }
     println!("1F1(1;b;z) vs mpmath: max rel error {worst:.2e} at b = {}, z = {}", worst_at.0, worst_at.1);
-    assert!(worst <= 1e-12, "{worst:e} at {worst_at:?}");
+    assert!(worst <= HYP1F1_MAX, "{worst:e} at {worst_at:?}");
     // Gamma: ~1e-15 for the arguments the oracle uses (0 < b < 2); at x = 170.5 the
     // conditioning of t^(x+1/2) in Lanczos' formula gives ~1e-13
-    let mut wg = 0.0f64;
+    let (mut wg_small, mut wg_large) = (0.0f64, 0.0f64);
     for e in data["gamma"].as_array().unwrap() {
         let x = f(&e["x"]);
         let rel = (gamma(x) / f(&e["v"]) - 1.0).abs();
-        assert!(rel <= if x <= 30.0 { 1e-14 } else { 1e-12 }, "Gamma({x}): {rel:e}");
-        wg = wg.max(rel);
+        if x <= 30.0 {
+            wg_small = wg_small.max(rel);
+        } else {
+            wg_large = wg_large.max(rel);
+        }
     }
-    println!("Gamma vs mpmath: max rel error {wg:.2e}");
+    println!("Gamma vs mpmath: max rel error {wg_small:.2e} for x <= 30, {wg_large:.2e} above");
+    assert!(wg_small <= GAMMA_MAX.0 && wg_large <= GAMMA_MAX.1, "{wg_small:e} {wg_large:e}");
     let mut wp = 0.0f64;
     for e in data["phi1"].as_array().unwrap() {
         let want = c(&e["v"]);
         wp = wp.max((phi1(c(&e["z"])) - want).norm() / want.norm());
     }
     println!("phi1 vs mpmath: max rel error {wp:.2e}");
-    assert!(wp <= 1e-13);
-}
-
-#[test]
-fn timing_exact_responses_1000_points() {
-    for case in accuracy_cases() {
-        let ts: Vec<f64> = (0..1000).map(|i| case.t_end * i as f64 / 999.0).collect();
-        let t0 = Instant::now();
-        let r = exact_responses(&case.params, &case.x1, &case.x2, &ts).unwrap();
-        let dt = t0.elapsed();
-        assert_eq!(r.len(), 1000);
-        println!("exact_responses, 1000 points, {:<24}: {:.1} ms", case.name, dt.as_secs_f64() * 1e3);
-    }
+    assert!(wp <= PHI1_MAX, "{wp:e}");
 }
