@@ -205,6 +205,26 @@ pub fn exact_responses(p: &Params, x1: &Excitation, x2: &Excitation, ts: &[f64])
     ts.iter().map(|&t| oracle.response(x1, x2, t)).collect()
 }
 
+/// The branch-cut part of the impulse response of `K12 = P1 P2 / Z` (article Eq. 15 as
+/// corrected: the relaxation impulse response of Sec. 6),
+/// `h_r(t) = int_0^inf rho(l) e^{-l t} dl`, `rho(l) = -(1/pi) Im K12(l e^{i pi})`, at each
+/// t > 0, with the oracle's quadrature (below its lowest node the power-law tail; above the
+/// highest, `l_max = REFERENCE_CUT_L_MAX_REL |lambda|`, `e^{-l t}` is negligible for every
+/// t > 60 / l_max ~ 1e-16 s). Errors: invalid parameters, t <= 0 or not finite.
+pub fn k12_cut_impulse_responses(p: &Params, ts: &[f64]) -> Result<Vec<f64>, Error> {
+    if let Some(&t) = ts.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
+        return Err(Error::Input { name: "t", value: t, allowed: "finite t > 0 [s]" });
+    }
+    let cut = CutQuadrature::new(p, p.root()?.lambda.norm());
+    Ok(ts
+        .iter()
+        .map(|&t| {
+            let nodes: f64 = cut.l.iter().zip(&cut.w).zip(&cut.rho).map(|((l, w), rho)| w * rho[P1P2] * (-l * t).exp()).sum();
+            nodes + cut.low_coef[P1P2] * (-cut.l_min * t).exp()
+        })
+        .collect())
+}
+
 /// Index of each proper transfer function in the residue / density arrays.
 const P1SQ: usize = 0;
 const P1P2: usize = 1;

@@ -28,15 +28,10 @@ pub const IGAMMA_MAX_TERMS: usize = 2000;
 /// `e^-x int_0^x u^(a-1) e^u du`: above this x the asymptotic expansion is used (its
 /// smallest term ~ sqrt(2 pi x) e^-x < 1e-20 there); below, the positive power series.
 pub const IGAMMA_ASYMPTOTIC_MIN_X: f64 = 50.0;
-/// Relaxation estimate: relative decrease of the log-magnitude cost at which LM stops.
+/// Relaxation estimate: ftol / xtol / gtol of levenberg-marquardt for the magnitude fit.
 pub const ESTIMATE_FIT_TOL: f64 = 1e-14;
-/// Relaxation estimate: LM iteration cap.
-pub const ESTIMATE_FIT_MAX_ITER: usize = 200;
-/// Exact h_r (Eq. 15): trapezoidal step in ln l (the integrand is smooth in ln l;
-/// step 0.01 gives ~1e-12 relative).
-pub const HR_EXACT_DU: f64 = 0.01;
-/// Exact h_r (Eq. 15): lower end of the l integral [1/s] (the integrand ~ l^(1+alpha)).
-pub const HR_EXACT_L_MIN: f64 = 1e-14;
+/// Relaxation estimate: LM patience (function evaluations per parameter).
+pub const ESTIMATE_FIT_PATIENCE: usize = 200;
 /// Parameter fit: ftol / xtol / gtol of levenberg-marquardt.
 pub const FIT_TOL: f64 = 1e-15;
 /// Parameter fit: LM patience (function evaluations per parameter).

@@ -14,7 +14,7 @@
 //! * Impulse responses: `h_v(t) = 2 Re(R e^{lambda t})` (Eq. 12/13),
 //!   `h_r_hat(t) = h20 t^(eta-1) e^(beta t) / Gamma(eta)` (Eq. 19), and the exact relaxation
 //!   impulse response `h_r(t) = -(1/pi) int_0^inf Im K(l e^{i pi}) e^{-l t} dl` (Eq. 15 as
-//!   corrected in model.md), by the trapezoidal rule in `ln l`.
+//!   corrected in model.md), by the exact reference's branch-cut quadrature.
 
 use super::incomplete_gamma::ln_gamma;
 use super::spectrum::log_grid;
@@ -22,7 +22,10 @@ use super::AnalysisError;
 use crate::params::Params;
 use crate::poles::Pole;
 use crate::stiffness::cpow;
-use crate::tolerances::{ESTIMATE_FIT_MAX_ITER, ESTIMATE_FIT_TOL, HR_EXACT_DU, HR_EXACT_L_MIN};
+use crate::reference::k12_cut_impulse_responses;
+use crate::tolerances::{ESTIMATE_FIT_PATIENCE, ESTIMATE_FIT_TOL};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{storage::Owned, DVector, Dyn, OMatrix, Vector2, U2};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -113,8 +116,8 @@ fn log_mag_residuals(kr0: f64, w: &[f64], ln_kr: &[f64], lb: f64, eta: f64, out:
     }
 }
 
-/// Fits beta, eta (Gauss–Newton / Levenberg–Marquardt on `(ln(-beta), eta)` from a coarse
-/// grid of starts) and evaluates epsilon. Errors: invalid parameters, no oscillatory pole,
+/// Fits beta, eta (Levenberg–Marquardt of the `levenberg-marquardt` crate on
+/// `(ln(-beta), ln eta)` from the best of a coarse grid of starts) and evaluates epsilon. Errors: invalid parameters, no oscillatory pole,
 /// bad bands, `K_r(0) = 0`.
 pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<RelaxationEstimate, AnalysisError> {
     let pole = p.pole().map_err(crate::Error::from)?;
@@ -129,6 +132,7 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     let ln_kr: Vec<f64> = w.iter().map(|&w| k_r(p, &pole, Complex64::new(0.0, w)).norm().ln()).collect();
     let n = w.len();
     let mut res = vec![0.0; n];
+    let lm = LevenbergMarquardt::new().with_ftol(ESTIMATE_FIT_TOL).with_xtol(ESTIMATE_FIT_TOL).with_gtol(ESTIMATE_FIT_TOL).with_patience(ESTIMATE_FIT_PATIENCE);
     let cost = |lb: f64, eta: f64, res: &mut [f64]| {
         log_mag_residuals(kr0, &w, &ln_kr, lb, eta, res);
         res.iter().map(|r| r * r).sum::<f64>()
@@ -144,7 +148,10 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     starts.sort_by(|a, b| a.2.total_cmp(&b.2));
     let mut best = (starts[0].0, starts[0].1, f64::INFINITY);
     for &(lb0, eta0, _) in starts.iter().take(6) {
-        let (lb, eta, c) = lm2(lb0, eta0, &|lb, eta, r: &mut [f64]| cost(lb, eta, r), n);
+        let problem = MagnitudeFit { kr0, w: &w, ln_kr: &ln_kr, theta: Vector2::new(lb0, eta0.ln()) };
+        let (fitted, _) = lm.minimize(problem);
+        let (lb, eta) = (fitted.theta[0], fitted.theta[1].exp());
+        let c = cost(lb, eta, &mut res);
         if c < best.2 {
             best = (lb, eta, c);
         }
@@ -183,94 +190,55 @@ pub fn epsilon(p: &Params, est: &RelaxationEstimate, grid: Band) -> Result<f64, 
     Ok(s / (f.len() as f64 * k0 * k0))
 }
 
-/// Levenberg–Marquardt for two parameters with a forward-difference Jacobian; returns the
-/// minimiser and its cost.
-fn lm2(mut a: f64, mut b: f64, cost: &dyn Fn(f64, f64, &mut [f64]) -> f64, n: usize) -> (f64, f64, f64) {
-    let mut r = vec![0.0; n];
-    let mut ra = vec![0.0; n];
-    let mut rb = vec![0.0; n];
-    let mut c = cost(a, b, &mut r);
-    let mut mu = 1e-3;
-    for _ in 0..ESTIMATE_FIT_MAX_ITER {
-        let ha = 1e-7 * (1.0 + a.abs());
-        let hb = 1e-7 * (1.0 + b.abs());
-        cost(a + ha, b, &mut ra);
-        cost(a, b + hb, &mut rb);
-        let (mut jaa, mut jab, mut jbb, mut ga, mut gb) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for j in 0..n {
-            let da = (ra[j] - r[j]) / ha;
-            let db = (rb[j] - r[j]) / hb;
-            jaa += da * da;
-            jab += da * db;
-            jbb += db * db;
-            ga += da * r[j];
-            gb += db * r[j];
-        }
-        let mut improved = false;
-        for _ in 0..30 {
-            let (m11, m22) = (jaa * (1.0 + mu), jbb * (1.0 + mu));
-            let det = m11 * m22 - jab * jab;
-            if det == 0.0 || !det.is_finite() {
-                mu *= 10.0;
-                continue;
-            }
-            let da = -(m22 * ga - jab * gb) / det;
-            let db = -(m11 * gb - jab * ga) / det;
-            let (na, nb) = (a + da, b + db);
-            if nb <= 0.0 {
-                mu *= 10.0;
-                continue;
-            }
-            let nc = cost(na, nb, &mut ra);
-            if nc < c {
-                let rel = (c - nc) / c.max(1e-300);
-                a = na;
-                b = nb;
-                c = nc;
-                r.copy_from_slice(&ra);
-                mu = (mu * 0.3).max(1e-12);
-                improved = true;
-                if rel < ESTIMATE_FIT_TOL && (da.abs() + db.abs()) < 1e-10 {
-                    return (a, b, c);
-                }
-                break;
-            }
-            mu *= 10.0;
-        }
-        if !improved {
-            break;
-        }
+/// The magnitude fit of Eq. 17 as a least-squares problem for the `levenberg-marquardt`
+/// crate, in `theta = (ln(-beta), ln eta)` (so that beta < 0 and eta > 0 hold everywhere),
+/// residuals `r_j = ln|K_r(0)| - (eta/2) ln(1 + (w_j/(-beta))^2) - ln|K_r(i w_j)|` and their
+/// analytic Jacobian: with `q_j = w_j/(-beta)`,
+/// `dr_j/d ln(-beta) = eta q_j^2/(1 + q_j^2)`, `dr_j/d ln eta = -(eta/2) ln(1 + q_j^2)`.
+struct MagnitudeFit<'a> {
+    kr0: f64,
+    w: &'a [f64],
+    ln_kr: &'a [f64],
+    theta: Vector2<f64>,
+}
+
+impl MagnitudeFit<'_> {
+    fn residuals_at(&self, lb: f64, eta: f64, out: &mut [f64]) {
+        log_mag_residuals(self.kr0, self.w, self.ln_kr, lb, eta, out)
     }
-    (a, b, c)
+}
+
+impl LeastSquaresProblem<f64, Dyn, U2> for MagnitudeFit<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, U2>;
+    type ParameterStorage = Owned<f64, U2>;
+    fn set_params(&mut self, x: &Vector2<f64>) {
+        self.theta = *x;
+    }
+    fn params(&self) -> Vector2<f64> {
+        self.theta
+    }
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let mut r = DVector::zeros(self.w.len());
+        self.residuals_at(self.theta[0], self.theta[1].exp(), r.as_mut_slice());
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+    fn jacobian(&self) -> Option<OMatrix<f64, Dyn, U2>> {
+        let (lb, eta) = (self.theta[0], self.theta[1].exp());
+        let b = lb.exp();
+        let mut jac = OMatrix::<f64, Dyn, U2>::zeros(self.w.len());
+        for (j, &w) in self.w.iter().enumerate() {
+            let q2 = (w / b) * (w / b);
+            jac[(j, 0)] = eta * q2 / (1.0 + q2);
+            jac[(j, 1)] = -0.5 * eta * q2.ln_1p();
+        }
+        jac.iter().all(|v| v.is_finite()).then_some(jac)
+    }
 }
 
 /// Exact relaxation impulse response of K12, `h_r(t) = -(1/pi) int_0^inf Im K12(l e^{i pi})
-/// e^{-l t} dl` (Eq. 15 corrected), t > 0: trapezoidal rule in `u = ln l` from
-/// `l = HR_EXACT_L_MIN` to `l = 60/t` with step `HR_EXACT_DU`.
+/// e^{-l t} dl` (Eq. 15 corrected), t > 0: the branch-cut integral of the exact reference
+/// ([`crate::reference::k12_cut_impulse_responses`]). NaN for t <= 0 or invalid parameters.
 pub fn h_r_exact(p: &Params, t: f64) -> f64 {
-    if !(t > 0.0) {
-        return f64::NAN;
-    }
-    let u0 = HR_EXACT_L_MIN.ln();
-    let u1 = (60.0 / t).ln();
-    let n = ((u1 - u0) / HR_EXACT_DU).ceil() as usize;
-    let du = (u1 - u0) / n as f64;
-    let mut sum = 0.0;
-    for j in 0..=n {
-        let u = u0 + j as f64 * du;
-        let l = u.exp();
-        let k = upper_cut_k12(p, l);
-        let w = if j == 0 || j == n { 0.5 } else { 1.0 };
-        sum += w * k * (-l * t).exp() * l;
-    }
-    -sum * du / PI
-}
-
-/// `Im K12(l e^{i pi})` on the upper side of the cut.
-fn upper_cut_k12(p: &Params, l: f64) -> f64 {
-    let sa = |a: f64| Complex64::from_polar(l.powf(a), a * PI);
-    let p1 = p.k1 + p.c1 * sa(p.alpha1);
-    let p2 = p.k2 + p.c2 * sa(p.alpha2);
-    let z = p.m * l * l + p1 + p2;
-    (p1 * p2 / z).im
+    k12_cut_impulse_responses(p, &[t]).map_or(f64::NAN, |v| v[0])
 }

@@ -1,14 +1,8 @@
 """fmpy tests of the packaged FMU (issue 3): validation, accuracy against the exact
 reference on the four cases, FMU state pause/resume bit-identical, irregular steps.
 
-Measured (default settings, max_step = 1e-5; printed by the tests with -s), relative to
-max |F_ref| of each case:
-  comm. step 1e-5 s, input derivatives, table node at each comm. point (line between samples):
-      step_like 2.9e-8, resonant_sine 7.3e-8, nondefault_both_sleeves 8.4e-8, preloaded_sine 2.8e-9
-  the same with a 10x finer table (fmpy's derivative ~ the tangent x'(t_k)):
-      3.1e-5, 8.8e-5, 2.5e-4, 1.3e-5 (resonant_sine at comm. step 2e-6: 3.6e-6)
-  comm. step 1e-5 s, held inputs:  1.1e-2, 4.6e-3, 4.6e-2, 3.2e-3
-  irregular vs regular communication steps:  3.1e-5
+The bounds, with the values measured today, are in one table (BOUNDS, below);
+`pytest -s` prints the measured values.
 """
 import math
 
@@ -20,20 +14,48 @@ from fmpy.validation import validate_fmu
 from helpers import CASES, PARAMS, Master, case, excitation, input_table, input_table_on_grid, rel_error
 
 H = 1e-5
-# Bounds on max |F - F_ref| / max |F_ref| at comm. step 1e-5 s (default max_step 1e-5), with
-# fmpy's order-1 input derivatives and an input table with a node at each communication point
-# (the input over a step is the line between its end samples): 1e-4 on every case.
-TOL_DER = 1e-4
-# The same with a 10x finer table: fmpy's derivative at t_k is then ~x'(t_k), the input is
-# continued along the tangent and misses x(t_k + h) by ~h^2 x''/2, which the outputs reported
-# at t_k + h see through the direct feedthrough (the state is re-solved with the next sample,
-# so nothing accumulates). Bounds ~2x the measured values (module docstring).
-TOL_DER_FINE = {"step_like": 1e-4, "preloaded_sine": 1e-4, "nondefault_both_sleeves": 6e-4, "resonant_sine": 2e-4}
-# Held inputs (no derivatives): the zero-order hold delays the input by ~h/2.
-TOL_HOLD = {"step_like": 2.5e-2, "preloaded_sine": 1e-2, "nondefault_both_sleeves": 1e-1, "resonant_sine": 6e-2}
-# Irregular steps (50..150 random steps per ms) vs regular 1e-5 s steps.
-TOL_IRREG = 1e-4
 
+# ---------------------------------------------------------------------------------------
+# Bounds on max |F - F_ref| / max |F_ref| (F1 and F2), one per case and input mode, each
+# 3-10x the value measured today (`pytest -s` prints the values; measured with the stepper
+# of main at 492ac69, default settings, max_step = 1e-5). The stepper is being made more
+# accurate (issue 8): re-measure and re-tune this table after that merge.
+BOUNDS = {
+    # comm. step 1e-5 s, input derivatives, a table node per comm. point (the input over
+    # a step is the line between its end samples): the solver's own error
+    "derivatives": {
+        "step_like": 1.5e-7,                # measured 2.93e-8
+        "resonant_sine": 3.5e-7,            # measured 7.27e-8
+        "nondefault_both_sleeves": 4e-7,    # measured 8.39e-8
+        "preloaded_sine": 1.5e-8,           # measured 2.84e-9
+    },
+    # the same with a 10x finer table: fmpy's derivative at t_k is then ~x'(t_k), the input
+    # is continued along the tangent and misses x(t_k + h) by ~h^2 x''/2, which the outputs
+    # reported at t_k + h see through the direct feedthrough (the state is re-solved with
+    # the next sample, so nothing accumulates): an input error, not the solver's
+    "derivatives_fine_table": {
+        "step_like": 1e-4,                  # measured 3.09e-5
+        "resonant_sine": 3e-4,              # measured 8.84e-5
+        "nondefault_both_sleeves": 8e-4,    # measured 2.53e-4
+        "preloaded_sine": 4e-5,             # measured 1.33e-5
+    },
+    # held inputs (no derivatives): the zero-order hold delays the input by ~h/2
+    "held": {
+        "step_like": 3.5e-2,                # measured 1.12e-2
+        "resonant_sine": 1.5e-2,            # measured 4.65e-3
+        "nondefault_both_sleeves": 1.4e-1,  # measured 4.59e-2
+        "preloaded_sine": 1e-2,             # measured 3.19e-3
+    },
+}
+# resonant_sine, fine table, comm. step 2e-6 s; measured 3.59e-6
+BOUND_RESONANT_FINE_STEP = 1.2e-5
+# irregular steps (50..150 random steps per ms) vs regular 1e-5 s steps, at the 1 ms points;
+# measured 3.13e-5
+BOUND_IRREGULAR = 1e-4
+# static equilibrium before the first step vs k0 (x2 - x1), relative; measured 9.4e-13: the
+# table's first node after t = 0 sits 1e-9 h early, so fmpy hands over x(0) moved by
+# ~1e-9 h x'(0) (7.5e-16 m of the 0.8 mm preload difference)
+BOUND_EQUILIBRIUM = 5e-12
 
 def test_validate_fmu_reports_no_problems(fmu_path):
     assert validate_fmu(fmu_path) == []
@@ -79,7 +101,7 @@ def test_simulate_fmu_with_input_derivatives_matches_exact_reference(fmu_path, n
     r = simulate(fmu_path, c, True)
     err = rel_error(c, r["time"], r["F1"], r["F2"])
     print(f"\n{name}: with derivatives, table at the comm. points, comm step {H:g}: rel. error {err:.3e}")
-    assert err <= TOL_DER
+    assert err <= BOUNDS["derivatives"][name]
 
 
 @pytest.mark.parametrize("name", [c["name"] for c in CASES])
@@ -88,7 +110,7 @@ def test_simulate_fmu_with_tangent_input_derivatives(fmu_path, name):
     r = simulate(fmu_path, c, True, table="fine")
     err = rel_error(c, r["time"], r["F1"], r["F2"])
     print(f"\n{name}: with derivatives, 10x finer table, comm step {H:g}: rel. error {err:.3e}")
-    assert err <= TOL_DER_FINE[name]
+    assert err <= BOUNDS["derivatives_fine_table"][name]
 
 
 def test_resonant_sine_with_finer_communication_step(fmu_path):
@@ -96,7 +118,7 @@ def test_resonant_sine_with_finer_communication_step(fmu_path):
     r = simulate(fmu_path, c, True, h=2e-6, table="fine")
     err = rel_error(c, r["time"], r["F1"], r["F2"])
     print(f"\nresonant_sine: with derivatives, 10x finer table, comm step 2e-6: rel. error {err:.3e}")
-    assert err <= 2e-5
+    assert err <= BOUND_RESONANT_FINE_STEP
 
 
 @pytest.mark.parametrize("name", [c["name"] for c in CASES])
@@ -105,7 +127,7 @@ def test_simulate_fmu_without_input_derivatives_matches_exact_reference(fmu_path
     r = simulate(fmu_path, c, False)
     err = rel_error(c, r["time"], r["F1"], r["F2"])
     print(f"\n{name}: held inputs, comm step {H:g}: rel. error {err:.3e}")
-    assert err <= TOL_HOLD[name]
+    assert err <= BOUNDS["held"][name]
 
 
 def test_outputs_before_first_step_are_static_equilibrium(fmu_path):
@@ -114,8 +136,10 @@ def test_outputs_before_first_step_are_static_equilibrium(fmu_path):
     p = c["params"]
     k0 = p["k1"] * p["k2"] / (p["k1"] + p["k2"])
     x1, x2 = c["x1"]["x0"], c["x2"]["x0"]
-    assert math.isclose(r["F1"][0], k0 * (x2 - x1), rel_tol=1e-12)
-    assert math.isclose(r["F2"][0], -k0 * (x2 - x1), rel_tol=1e-12)
+    e1 = abs(r["F1"][0] / (k0 * (x2 - x1)) - 1)
+    e2 = abs(r["F2"][0] / (-k0 * (x2 - x1)) - 1)
+    print(f"\nequilibrium before the first step: rel. errors {e1:.1e} {e2:.1e}")
+    assert e1 <= BOUND_EQUILIBRIUM and e2 <= BOUND_EQUILIBRIUM
 
 
 def run_master(m, x1, dx1, ts):
@@ -182,7 +206,7 @@ def test_irregular_communication_steps_match_regular_ones(unzipped):
     scale = np.abs(ra[:, :2]).max()
     err = np.abs(fa[:, :2] - fb[:, :2]).max() / scale
     print(f"\nirregular ({len(irregular) - 1} steps) vs regular (6000 steps): rel. difference {err:.3e}")
-    assert err <= TOL_IRREG
+    assert err <= BOUND_IRREGULAR
 
 
 def test_two_instances_in_one_process_are_independent(unzipped):
