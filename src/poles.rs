@@ -8,7 +8,14 @@
 //! parameters are heavily damped and there is no oscillatory pole on the principal sheet.
 
 use crate::params::{ParamError, Params};
-use crate::tolerances::{NEWTON_MAX_ITER, NEWTON_REL_TOL};
+use crate::tolerances::{
+    NEWTON_ACCEPT_RESIDUAL, NEWTON_MAX_ITER, NEWTON_MIN_DAMPING, NEWTON_REL_TOL, NEWTON_STALL_RESIDUAL, ROOT_ARG_MARGIN, ROOT_CONTINUATION_MIN_STEP,
+};
+
+/// Armijo factor of the damped Newton step: a step is taken when it reduces |Z| by at least
+/// this fraction of the step length (the usual sufficient-decrease constant; part of the
+/// method, not a tolerance).
+const ARMIJO: f64 = 1e-4;
 use num_complex::Complex64;
 use std::f64::consts::PI;
 use std::fmt;
@@ -89,21 +96,21 @@ fn newton(p: &Params, mut s: Complex64) -> Result<Complex64, (Complex64, f64)> {
         let mut lam = 1.0;
         loop {
             let cand = s - lam * step;
-            if cand.im > 0.0 && (cand - s).norm() <= 0.5 * s.norm() && p.z(cand).norm() < z.norm() * (1.0 - 1e-4 * lam) + 1e-300 {
+            if cand.im > 0.0 && (cand - s).norm() <= 0.5 * s.norm() && p.z(cand).norm() < z.norm() * (1.0 - ARMIJO * lam) + f64::MIN_POSITIVE {
                 s = cand;
                 break;
             }
             lam *= 0.5;
-            if lam < 1e-6 {
+            if lam < NEWTON_MIN_DAMPING {
                 // accept a tiny step only if we are already at the root
-                if z.norm() <= 1e-12 * scale { return Ok(s); }
+                if z.norm() <= NEWTON_STALL_RESIDUAL * scale { return Ok(s); }
                 return Err((s, z.norm() / scale));
             }
             step = ds;
         }
         if (lam * ds).norm() <= NEWTON_REL_TOL * s.norm() {
             let res = p.z(s).norm() / (p.m * s.norm_sqr() + p.k1 + p.k2);
-            if res < 1e-10 { return Ok(s); }
+            if res < NEWTON_ACCEPT_RESIDUAL { return Ok(s); }
         }
     }
     Err((s, p.z(s).norm() / scale))
@@ -136,14 +143,14 @@ impl Params {
             let tn = (t + dt).min(1.0);
             let q = Params { c1: self.c1 * tn, c2: self.c2 * tn, ..*self };
             match newton(&q, s) {
-                Ok(r) if r.arg() < PI * (1.0 - 1e-9) && (r - s).norm() < 0.5 * s.norm() => {
+                Ok(r) if r.arg() < PI * (1.0 - ROOT_ARG_MARGIN) && (r - s).norm() < 0.5 * s.norm() => {
                     s = r;
                     t = tn;
                     dt = (dt * 2.0).min(0.25);
                 }
                 _ => {
                     dt *= 0.25;
-                    if dt < 1e-7 {
+                    if dt < ROOT_CONTINUATION_MIN_STEP {
                         // the root approaches the cut (arg -> pi) or vanishes from the sheet
                         let res = q.z(s).norm() / (self.m * s.norm_sqr() + self.k1 + self.k2);
                         return Err(PoleError::NoConvergence { at: s, residual: res });

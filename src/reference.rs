@@ -28,7 +28,8 @@ use crate::params::Params;
 use crate::special::{gamma, gauss_legendre, hyp1f1_1, phi1};
 use crate::tolerances::{
     REFERENCE_CUT_GAUSS_POINTS, REFERENCE_CUT_L_MAX_REL, REFERENCE_CUT_L_MIN_REL, REFERENCE_CUT_PANEL_WIDTH,
-    REFERENCE_JUMP_REL_TOL,
+    REFERENCE_CUT_DIRECT_MIN, REFERENCE_JUMP_REL_TOL, REFERENCE_MOMENT_SERIES_MAX_PT, REFERENCE_MOMENT_SERIES_MAX_TERMS,
+    REFERENCE_MOMENT_SERIES_REL_TOL,
 };
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -335,7 +336,7 @@ fn exp_convolution(q: Complex64, p: Complex64, t: f64) -> Complex64 {
 /// the stable [`exp_convolution`] form otherwise.
 fn cut_mode_convolution(l: f64, p: Complex64, ept: Complex64, t: f64) -> Complex64 {
     let lp = p + l;
-    if (lp * t).norm() >= 1.0 {
+    if (lp * t).norm() >= REFERENCE_CUT_DIRECT_MIN {
         (ept - (-l * t).exp()) / lp
     } else {
         t * ept * phi1(-lp * t)
@@ -422,7 +423,7 @@ fn fractional_force(c: f64, a: f64, terms: &[ExpTerm], t: f64) -> Result<f64, Er
             allowed: "t > 0 for an input that jumps at t = 0 (the fractional force is unbounded there)",
         });
     }
-    let sum = if pmax * t <= 0.5 {
+    let sum = if pmax * t <= REFERENCE_MOMENT_SERIES_MAX_PT {
         moment_series(b, terms, t)
     } else {
         let mut s = Complex64::new(0.0, 0.0);
@@ -440,11 +441,11 @@ fn moment_series(b: f64, terms: &[ExpTerm], t: f64) -> Complex64 {
     let scale: f64 = terms.iter().map(|e| e.amp.norm()).sum();
     let mut g = 1.0 / gamma(b);
     let mut sum = Complex64::new(0.0, 0.0);
-    for n in 0..200 {
+    for n in 0..REFERENCE_MOMENT_SERIES_MAX_TERMS {
         let mu: Complex64 = powers.iter().sum();
         sum += mu * g;
         let bound = powers.iter().map(|v| v.norm()).sum::<f64>() * g;
-        if n > 0 && bound <= 1e-18 * scale {
+        if n > 0 && bound <= REFERENCE_MOMENT_SERIES_REL_TOL * scale {
             break;
         }
         for (v, e) in powers.iter_mut().zip(terms) {

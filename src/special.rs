@@ -16,19 +16,17 @@
 //!   slowly, the Kummer-transformed series (whose terms there all have one sign).
 
 use crate::error::Error;
+use crate::tolerances::{
+    GAUSS_LEGENDRE_NEWTON_TOL, HYP1F1_ASYMPTOTIC_RADIUS as ASYMPTOTIC_RADIUS, HYP1F1_CF_REL_TOL, HYP1F1_KUMMER_LOSS as KUMMER_LOSS,
+    HYP1F1_MAX_CF_ITER as MAX_CF_ITER, HYP1F1_MAX_TERMS as MAX_TERMS, HYP1F1_SERIES_RADIUS as SERIES_RADIUS, HYP1F1_SERIES_REL_TOL,
+    PHI1_TAYLOR_RADIUS,
+};
 use num_complex::Complex64;
 use std::f64::consts::PI;
 
-/// Radius below which 1F1(1;b;z) is summed as a power series (plain or Kummer-transformed).
-const SERIES_RADIUS: f64 = 1.0;
-/// Radius above which the asymptotic split is used (its truncation error is ~ e^{-|z|}).
-const ASYMPTOTIC_RADIUS: f64 = 50.0;
-/// Near the negative real axis (Im z)^2 <= 2 KUMMER_LOSS |Re z| the Kummer series loses at
-/// most a factor e^KUMMER_LOSS to cancellation; the continued fraction is used elsewhere.
-const KUMMER_LOSS: f64 = 2.5;
-/// Iteration caps of the series and of the continued fraction.
-const MAX_TERMS: usize = 4000;
-const MAX_CF_ITER: usize = 20000;
+/// Modified Lentz: a denominator smaller than this is replaced by it (Press et al. 5.2;
+/// part of the algorithm, not a tolerance).
+const LENTZ_TINY: f64 = 1e-300;
 
 const LANCZOS_G: f64 = 7.0;
 const LANCZOS: [f64; 9] = [
@@ -51,13 +49,20 @@ pub fn gamma(x: f64) -> f64 {
         return PI / ((PI * x).sin() * gamma(1.0 - x));
     }
     let x = x - 1.0;
+    let a = lanczos_sum(x);
+    let t = x + LANCZOS_G + 0.5;
+    let half = t.powf(0.5 * (x + 0.5));
+    (2.0 * PI).sqrt() * half * (half * (-t).exp()) * a
+}
+
+/// The Lanczos series `A_g(x) = c_0 + sum_{i>=1} c_i / (x + i)` of
+/// `Gamma(x + 1) = sqrt(2 pi) (x + g + 1/2)^(x + 1/2) e^{-(x + g + 1/2)} A_g(x)`.
+fn lanczos_sum(x: f64) -> f64 {
     let mut a = LANCZOS[0];
     for (i, c) in LANCZOS.iter().enumerate().skip(1) {
         a += c / (x + i as f64);
     }
-    let t = x + LANCZOS_G + 0.5;
-    let half = t.powf(0.5 * (x + 0.5));
-    (2.0 * PI).sqrt() * half * (half * (-t).exp()) * a
+    a
 }
 
 /// `ln Gamma(x)` for x > 0 (same Lanczos sum as [`gamma`]; no overflow for large x).
@@ -66,12 +71,8 @@ pub fn ln_gamma(x: f64) -> f64 {
         return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
     }
     let x = x - 1.0;
-    let mut a = LANCZOS[0];
-    for (i, c) in LANCZOS.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
-    }
     let t = x + LANCZOS_G + 0.5;
-    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + lanczos_sum(x).ln()
 }
 
 /// `e^z - 1` for complex z without cancellation near z = 0:
@@ -83,9 +84,9 @@ pub fn expm1(z: Complex64) -> Complex64 {
 }
 
 /// `phi1(z) = (e^z - 1)/z`, `phi1(0) = 1` (the exponential-integrator function), accurate to
-/// a few ulps relative to |phi1| for every z (Taylor series for |z| < 1e-5, [`expm1`] else).
+/// a few ulps relative to |phi1| for every z (Taylor series for |z| < PHI1_TAYLOR_RADIUS, [`expm1`] else).
 pub fn phi1(z: Complex64) -> Complex64 {
-    if z.norm() < 1e-5 {
+    if z.norm() < PHI1_TAYLOR_RADIUS {
         return Complex64::new(1.0, 0.0) + z * (0.5 + z / 6.0);
     }
     expm1(z) / z
@@ -124,7 +125,7 @@ fn power_series(b: f64, z: Complex64) -> Complex64 {
     for n in 0..MAX_TERMS {
         term = term * z / (b + n as f64);
         sum += term;
-        if term.norm() <= 1e-17 * sum.norm() && (n as f64) > z.norm() {
+        if term.norm() <= HYP1F1_SERIES_REL_TOL * sum.norm() && (n as f64) > z.norm() {
             break;
         }
     }
@@ -141,7 +142,7 @@ fn kummer_series(b: f64, z: Complex64) -> Complex64 {
         u = u * w / n as f64;
         let term = u / (b - 1.0 + n as f64);
         tail += term;
-        if term.norm() <= 1e-17 * tail.norm() && (n as f64) > w.norm() {
+        if term.norm() <= HYP1F1_SERIES_REL_TOL * tail.norm() && (n as f64) > w.norm() {
             break;
         }
     }
@@ -171,7 +172,7 @@ fn algebraic_part_asymptotic(b: f64, z: Complex64) -> Complex64 {
         term = next;
         sum += term;
         last = size;
-        if size <= 1e-17 * sum.norm() {
+        if size <= HYP1F1_SERIES_REL_TOL * sum.norm() {
             break;
         }
     }
@@ -185,26 +186,26 @@ fn algebraic_part_cf(b: f64, z: Complex64) -> Complex64 {
         return Complex64::new(0.0, 0.0);
     }
     let s = b - 1.0;
-    let tiny = Complex64::new(1e-300, 0.0);
+    let tiny = Complex64::new(LENTZ_TINY, 0.0);
     let mut bb = z + 1.0 - s;
-    let mut c = Complex64::new(1e300, 0.0);
+    let mut c = Complex64::new(1.0 / LENTZ_TINY, 0.0);
     let mut d = Complex64::new(1.0, 0.0) / bb;
     let mut h = d;
     for i in 1..MAX_CF_ITER {
         let an = -(i as f64) * (i as f64 - s);
         bb += 2.0;
         d = an * d + bb;
-        if d.norm() < 1e-300 {
+        if d.norm() < LENTZ_TINY {
             d = tiny;
         }
         c = bb + an / c;
-        if c.norm() < 1e-300 {
+        if c.norm() < LENTZ_TINY {
             c = tiny;
         }
         d = Complex64::new(1.0, 0.0) / d;
         let del = d * c;
         h *= del;
-        if (del - 1.0).norm() < 1e-16 {
+        if (del - 1.0).norm() < HYP1F1_CF_REL_TOL {
             break;
         }
     }
@@ -225,7 +226,7 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
             dp = d;
             let dr = p / d;
             r -= dr;
-            if dr.abs() < 1e-16 {
+            if dr.abs() < GAUSS_LEGENDRE_NEWTON_TOL {
                 break;
             }
         }

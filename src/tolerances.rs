@@ -1,9 +1,55 @@
-//! Every numerical tolerance of the project, in one place.
+//! The numerical tolerances of the project: every stopping rule, switch point between two
+//! formulas and iteration cap that trades accuracy against work, with what it trades and
+//! how it was chosen. Not here: constants that belong to an algorithm rather than to an
+//! accuracy choice (the Lanczos coefficients, Lentz's 1e-300 guard, the Armijo factor of
+//! the damped Newton method, quadrature nodes), which stay beside their code, and the
+//! stepper's own constants in src/stepper (`RECENT`, `CORRECTION_LEN`, `START_LEN`,
+//! `MAX_HORIZON_STEPS` and the slacks of `isolator.rs` / `interpolation.rs`), documented
+//! where they are defined. The test bounds are in the tests, one table per file.
 
 /// Newton's method for the zero of Z: relative step size at which it stops.
 pub const NEWTON_REL_TOL: f64 = 1e-15;
 /// Newton's method: iteration cap per continuation stage.
 pub const NEWTON_MAX_ITER: usize = 60;
+/// Newton's method: a converged root is accepted when `|Z(s)| / (m |s|^2 + k1 + k2)` is
+/// below this (the relative size of Z's terms; rounding gives ~1e-16).
+pub const NEWTON_ACCEPT_RESIDUAL: f64 = 1e-10;
+/// Newton's method: when the damped step has shrunk below `NEWTON_MIN_DAMPING`, the
+/// iterate is taken as the root only if its relative residual is below this.
+pub const NEWTON_STALL_RESIDUAL: f64 = 1e-12;
+/// Newton's method: smallest damping factor of the step before giving up.
+pub const NEWTON_MIN_DAMPING: f64 = 1e-6;
+/// Root continuation in c (0 -> c): smallest continuation step before giving up (the root
+/// approaches the cut or leaves the sheet).
+pub const ROOT_CONTINUATION_MIN_STEP: f64 = 1e-7;
+/// Root continuation: a root with `arg lambda >= pi (1 - this)` is on the cut, not above it.
+pub const ROOT_ARG_MARGIN: f64 = 1e-9;
+
+// special functions (src/special.rs)
+/// 1F1(1; b; z): radius below which it is summed as a power series (plain or
+/// Kummer-transformed); terms grow at most like |z|^n/n! there.
+pub const HYP1F1_SERIES_RADIUS: f64 = 1.0;
+/// 1F1(1; b; z): radius (plus 2b) above which the asymptotic split is used (its truncation
+/// error is ~ e^{-|z|}, < 2e-22 there).
+pub const HYP1F1_ASYMPTOTIC_RADIUS: f64 = 50.0;
+/// 1F1(1; b; z): near the negative real axis, (Im z)^2 <= 2 KUMMER_LOSS |Re z|, the Kummer
+/// series loses at most a factor e^KUMMER_LOSS to cancellation and is used instead of the
+/// continued fraction (which converges slowly there).
+pub const HYP1F1_KUMMER_LOSS: f64 = 2.5;
+/// 1F1(1; b; z): a series stops when its term is below this fraction of the sum (below
+/// half an ulp: the sum no longer changes).
+pub const HYP1F1_SERIES_REL_TOL: f64 = 1e-17;
+/// 1F1(1; b; z): the continued fraction stops when a convergent changes by less than this.
+pub const HYP1F1_CF_REL_TOL: f64 = 1e-16;
+/// 1F1(1; b; z): cap on series terms (|z| < 50 + 2b needs < 300).
+pub const HYP1F1_MAX_TERMS: usize = 4000;
+/// 1F1(1; b; z): cap on continued-fraction levels.
+pub const HYP1F1_MAX_CF_ITER: usize = 20000;
+/// phi1(z) = (e^z - 1)/z: below this |z| the Taylor series 1 + z/2 + z^2/6 (error |z|^3/24
+/// < 5e-17) instead of expm1(z)/z.
+pub const PHI1_TAYLOR_RADIUS: f64 = 1e-5;
+/// Gauss–Legendre nodes: Newton's method on P_n stops at a step below this.
+pub const GAUSS_LEGENDRE_NEWTON_TOL: f64 = 1e-16;
 
 // stepper
 /// Trapezoid step in ln x for the sum-of-exponentials far-history kernel (`stepper/soe.rs`):
@@ -72,6 +118,18 @@ pub const REFERENCE_CUT_PANEL_WIDTH: f64 = 0.2;
 pub const REFERENCE_CUT_GAUSS_POINTS: usize = 12;
 /// Exact reference: an input is continuous at t = 0 when |Re sum amp| <= this * sum |amp|.
 pub const REFERENCE_JUMP_REL_TOL: f64 = 1e-14;
+/// Exact reference, fractional force: the moment series (which cancels the t^-a
+/// singularities of a continuous input exactly) is used while `max |p_j| t <=` this, 1F1
+/// beyond (the series' terms then shrink at least like 2^-n).
+pub const REFERENCE_MOMENT_SERIES_MAX_PT: f64 = 0.5;
+/// Exact reference, moment series: stops when the bound on its next term is below this
+/// fraction of sum |amp_j| (below half an ulp of the force).
+pub const REFERENCE_MOMENT_SERIES_REL_TOL: f64 = 1e-18;
+/// Exact reference, moment series: cap on terms (at p t <= 0.5, 60 reach 1e-18).
+pub const REFERENCE_MOMENT_SERIES_MAX_TERMS: usize = 200;
+/// Exact reference: a branch-cut mode folded with the input uses the direct form
+/// `(e^{pt} - e^{-lt})/(l + p)` when `|(l + p) t| >=` this (no cancellation), phi1 below.
+pub const REFERENCE_CUT_DIRECT_MIN: f64 = 1.0;
 
 // analysis (continued)
 /// Parameter fit: weight of the Tikhonov rows `w (theta - theta_start)` that pin

@@ -108,6 +108,14 @@ impl RelaxationEstimate {
     }
 }
 
+/// Range of -beta [1/s] of the start grid (21 log-spaced values): the relaxation of a
+/// bushing lies far inside it (the default one has -beta = 0.71 1/s).
+const START_NEG_BETA: (f64, f64) = (1e-3, 1e7);
+/// Values of eta of the start grid.
+const START_ETA: [f64; 7] = [0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5];
+/// Number of best grid points LM is started from.
+const START_KEPT: usize = 6;
+
 fn log_mag_residuals(kr0: f64, w: &[f64], ln_kr: &[f64], lb: f64, eta: f64, out: &mut [f64]) {
     let b = lb.exp(); // -beta
     for j in 0..w.len() {
@@ -137,17 +145,19 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
         log_mag_residuals(kr0, &w, &ln_kr, lb, eta, res);
         res.iter().map(|r| r * r).sum::<f64>()
     };
-    // coarse grid of starts: -beta from 1e-3 to 1e7 1/s, eta from 0.02 to 2
+    // coarse grid of starts (the same as scripts/analysis_reference.py's): -beta log-spaced
+    // over START_NEG_BETA, eta from START_ETA; LM from the START_KEPT best of them
     let mut starts = Vec::new();
+    let (lo, hi) = (START_NEG_BETA.0.ln(), START_NEG_BETA.1.ln());
     for i in 0..=20 {
-        let lb = (1e-3f64).ln() + i as f64 * ((1e7f64).ln() - (1e-3f64).ln()) / 20.0;
-        for &eta in &[0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5] {
+        let lb = lo + i as f64 * (hi - lo) / 20.0;
+        for &eta in &START_ETA {
             starts.push((lb, eta, cost(lb, eta, &mut res)));
         }
     }
     starts.sort_by(|a, b| a.2.total_cmp(&b.2));
     let mut best = (starts[0].0, starts[0].1, f64::INFINITY);
-    for &(lb0, eta0, _) in starts.iter().take(6) {
+    for &(lb0, eta0, _) in starts.iter().take(START_KEPT) {
         let problem = MagnitudeFit { kr0, w: &w, ln_kr: &ln_kr, theta: Vector2::new(lb0, eta0.ln()) };
         let (fitted, _) = lm.minimize(problem);
         let (lb, eta) = (fitted.theta[0], fitted.theta[1].exp());
