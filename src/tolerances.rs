@@ -91,12 +91,6 @@ pub const FIT_SINGULAR_RATIO: f64 = 1e-6;
 /// Parameter fit: floor on the residual variance used for standard errors (relative data
 /// error; keeps noise-free fits from reporting zero uncertainty).
 pub const FIT_SIGMA_FLOOR: f64 = 1e-3;
-/// Step-like estimate vs exact reference (default bushing, T = 2..5 ms): largest
-/// |F_hat - F_exact| / (k0 X) the tests accept (the estimate's own error, not numerics).
-pub const STEPLIKE_ESTIMATE_MAX_ERR: f64 = 0.05;
-/// Step-like relaxation term vs mpmath: relative / absolute (in units of |h20 X|/Gamma(eta)
-/// times t^eta) agreement of the stable evaluation.
-pub const STEPLIKE_REL_TOL: f64 = 1e-11;
 
 // fmi
 /// fmi2DoStep: a communication point matches the instance time t when it differs by at most

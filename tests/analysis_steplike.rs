@@ -5,8 +5,25 @@ use fractional_isolator::analysis::relaxation_estimate::{estimate, Band, Relaxat
 use fractional_isolator::analysis::steplike::{exact, max_error, relaxation, relaxation_eq29_naive, step_response, time_grid, vibratory, StepLike};
 use fractional_isolator::Params;
 use num_complex::Complex64;
-use fractional_isolator::tolerances::STEPLIKE_REL_TOL;
 use serde_json::Value;
+
+// Bounds, 3-10x the values measured today (`-- --nocapture` prints them).
+/// I(c, t) (Tricomi form) vs mpmath's untransformed 1F1, relative, worst of the table;
+/// measured 2.5e-15.
+const INCOMPLETE_MAX: f64 = 1.5e-14;
+/// F_r and F_v vs mpmath quadrature, in units of k0 X, worst over T and t; measured
+/// 3.3e-16 and 4.7e-16.
+const STEPLIKE_PARTS_MAX: (f64, f64) = (2e-15, 3e-15);
+/// Step-like estimate at 10 s vs the static force k0 X, relative (the creep left at 10 s);
+/// measured 1.1e-5.
+const FINAL_VALUE_MAX: f64 = 5e-5;
+/// The exact step response (the core reference) vs model.md's 15-digit values, in k0 X;
+/// measured 1.6e-15.
+const MODEL_MD_MAX: f64 = 1e-14;
+/// The estimate F_hat vs the exact F2 over 0..60 ms, in k0 X, per T (the estimate's own
+/// error, not numerics; the article's Fig. 12); measured 0.0218 (T = 2 ms), 0.0200 (5 ms):
+/// 5 % is the article's claim, 2.3x and 2.5x the values.
+const ESTIMATE_ERROR_MAX: [(f64, f64); 2] = [(2e-3, 0.05), (5e-3, 0.05)];
 
 fn reference() -> Value {
     serde_json::from_str(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/analysis_reference.json")).unwrap()).unwrap()
@@ -36,9 +53,9 @@ fn incomplete_integral_matches_mpmath_for_both_signs_of_c() {
         let (v, _) = scaled_power_exp_integral(eta, c, t);
         let e = (v - want).abs() / want.abs();
         worst = worst.max(e);
-        assert!(e < 1e-13, "eta={eta} c={c} t={t}: {v} vs {want} (rel {e:e})");
     }
-    eprintln!("worst relative error of I(c,t): {worst:e}");
+    eprintln!("worst relative error of I(c,t): {worst:.2e}");
+    assert!(worst <= INCOMPLETE_MAX, "{worst:e}");
 }
 
 #[test]
@@ -52,14 +69,13 @@ fn relaxation_and_vibratory_parts_match_mpmath_up_to_10_s_and_t_down_to_0_1_ms()
         let (tc, t) = (f(row, "T"), f(row, "t"));
         let inp = StepLike::new(xx, tc).unwrap();
         let (fr, fv) = (relaxation(&est, &inp, t), vibratory(&est, &inp, t));
-        assert!(fr.is_finite() && fv.is_finite());
         let er = (fr - f(row, "f_r")).abs() / scale;
         let ev = (fv - f(row, "f_v")).abs() / scale;
+        assert!(er.is_finite() && ev.is_finite(), "T={tc} t={t}: {fr} {fv}");
         worst = (worst.0.max(er), worst.1.max(ev));
-        assert!(er < STEPLIKE_REL_TOL, "F_r T={tc} t={t}: {fr} vs {}", f(row, "f_r"));
-        assert!(ev < STEPLIKE_REL_TOL, "F_v T={tc} t={t}: {fv} vs {}", f(row, "f_v"));
     }
-    eprintln!("worst |F_r - mpmath|/(k0 X) = {:e}, |F_v - mpmath|/(k0 X) = {:e}", worst.0, worst.1);
+    eprintln!("worst |F_r - mpmath|/(k0 X) = {:.2e}, |F_v - mpmath|/(k0 X) = {:.2e}", worst.0, worst.1);
+    assert!(worst.0 <= STEPLIKE_PARTS_MAX.0 && worst.1 <= STEPLIKE_PARTS_MAX.1, "{worst:?}");
 }
 
 #[test]
@@ -73,11 +89,15 @@ fn no_divergence_at_t_1ms_where_eq29_as_printed_fails() {
     }
     // the final value is the static force k0 X
     let last = s.last().unwrap();
-    assert!((last.f_hat / (est.k0 * 1e-3) - 1.0).abs() < 1e-3, "{}", last.f_hat);
+    let d = (last.f_hat / (est.k0 * 1e-3) - 1.0).abs();
+    eprintln!("F_hat(10 s) / (k0 X) - 1 = {d:.2e}");
+    assert!(d <= FINAL_VALUE_MAX, "{}", last.f_hat);
     // the printed Eq. 29 loses all digits by 0.1 s
     let naive = relaxation_eq29_naive(&est, &inp, 0.1);
     let good = relaxation(&est, &inp, 0.1);
-    assert!(!((naive - good).abs() < 1e-3 * good.abs()), "naive {naive} vs {good}");
+    let lost = (naive - good).abs() / good.abs();
+    eprintln!("Eq. 29 as printed at 0.1 s: {naive:e} vs {good:e} (relative difference {lost:e})");
+    assert!(lost.is_nan() || lost >= 1e-3, "naive {naive} vs {good}");
 }
 
 #[test]
@@ -92,16 +112,17 @@ fn estimate_error_against_model_md_and_core_reference() {
     eprintln!("estimate error at 1 ms {e1:.4}, 5 ms {e5:.4} (k0 X)");
     // the core reference agrees with model.md
     let ex = exact(&p, &inp, &[1e-3, 5e-3]).unwrap();
-    assert!((ex[0].1 / (p.k0() * 1e-3) - 0.610832265250271).abs() < 1e-10);
-    assert!((ex[1].0 / (p.k0() * 1e-3) + 0.948233215314095).abs() < 1e-10);
-    for tc in [2e-3, 5e-3] {
+    let d = (ex[0].1 / (p.k0() * 1e-3) - 0.610832265250271).abs().max((ex[1].0 / (p.k0() * 1e-3) + 0.948233215314095).abs());
+    eprintln!("exact vs model.md: {d:.1e} k0 X");
+    assert!(d <= MODEL_MD_MAX, "{d:e}");
+    for (tc, bound) in ESTIMATE_ERROR_MAX {
         let inp = StepLike::new(1e-3, tc).unwrap();
         let ts = time_grid(0.06, 600).unwrap();
         let s = step_response(&est, &inp, &ts).unwrap();
         let ex: Vec<f64> = exact(&p, &inp, &ts).unwrap().iter().map(|e| e.1).collect();
         let me = max_error(&s, &ex, p.k0(), 1e-3);
         eprintln!("T = {} ms: max |F_hat - F2| / (k0 X) over 0..60 ms = {me:.4}", tc * 1e3);
-        assert!(me < fractional_isolator::tolerances::STEPLIKE_ESTIMATE_MAX_ERR, "{me}");
+        assert!(me <= bound, "{me}");
     }
 }
 
