@@ -5,10 +5,26 @@ mod fmi_util;
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::types::*;
-use fractional_isolator::fmi::vars::{self, Var, GUID};
+use fractional_isolator::fmi::vars::{Var, GUID};
 use fractional_isolator::stepper::Settings;
 use fractional_isolator::Params;
 use std::ffi::CStr;
+
+// Bounds, 3-10x the values measured today (`-- --nocapture` prints them), or exact.
+/// Outputs in initialization mode vs the static equilibrium (README "The model"): F in
+/// units of k0 X, measured 2.4e-16; y relative, measured 0 (bound: one ulp).
+const EQUILIBRIUM_MAX: (f64, f64) = (2e-15, f64::EPSILON);
+/// Outputs after fmi2ExitInitializationMode vs those in initialization mode, relative;
+/// measured 3.6e-16.
+const EXIT_CHANGE_MAX: f64 = 3e-15;
+/// Held input for 100 steps of 1e-4 s: F2 vs k0 X, in units of k0 X; measured 1.2e-16.
+const HELD_INPUT_MAX: f64 = 1e-15;
+/// Direct feedthrough dF1 = -k1 dx1 after setting x1 (dx1 = 1 um, dF1 = -2.4 N), in N;
+/// measured 0 (bound: ~10 ulp of 2.4 N).
+const FEEDTHROUGH_MAX: f64 = 5e-15;
+/// One step of 1 ms with a ramp vs 100 steps of 10 us with the same ramp, in N (F ~ 100 N);
+/// measured 1.4e-12.
+const RAMP_ONE_VS_MANY_MAX: f64 = 1e-11;
 
 #[test]
 fn types_platform_and_version() {
@@ -28,7 +44,6 @@ fn start_values_are_the_default_bushing_and_settings() {
         assert_eq!(v.info().start_real(), p.as_array()[i], "{}", names[i]);
     }
     assert_eq!(Var::MaxStep.info().start_real(), Settings::default().max_step);
-    assert_eq!(vars::GUID, GUID);
     // the same through the C API in initialization mode
     let f = Fmu::new();
     assert_eq!(f.setup(0.0, None), fmi2OK);
@@ -48,20 +63,25 @@ fn full_lifecycle_equilibrium_then_steps() {
     assert_eq!(f.enter(), fmi2OK);
     // outputs in initialization mode: static equilibrium
     let o = f.outputs();
-    assert!((o[0] + k0 * 1e-3).abs() < 1e-9 * k0, "{o:?}");
-    assert!((o[1] - k0 * 1e-3).abs() < 1e-9 * k0);
-    assert!((o[2] - p.equilibrium_y(1e-3, 0.0)).abs() < 1e-15);
+    // y0 = (k1 x1 + k2 x2)/(k1 + k2), written out here rather than taken from the code
+    let y0 = p.k1 * 1e-3 / (p.k1 + p.k2);
+    let ef = ((o[0] + k0 * 1e-3).abs()).max((o[1] - k0 * 1e-3).abs()) / (k0 * 1e-3);
+    let ey = (o[2] / y0 - 1.0).abs();
+    eprintln!("initialization mode vs equilibrium: F {ef:.1e} k0 X, y {ey:.1e}");
+    assert!(ef <= EQUILIBRIUM_MAX.0 && ey <= EQUILIBRIUM_MAX.1, "{o:?}");
     assert_eq!(f.exit(), fmi2OK);
     let o2 = f.outputs();
-    for i in 0..3 {
-        assert!((o2[i] - o[i]).abs() <= 1e-12 * o[i].abs().max(1e-9), "{o:?} {o2:?}");
-    }
+    let ec = (0..3).map(|i| (o2[i] - o[i]).abs() / o[i].abs()).fold(0.0, f64::max);
+    eprintln!("outputs after exit vs in initialization mode: {ec:.1e}");
+    assert!(ec <= EXIT_CHANGE_MAX, "{o:?} {o2:?}");
     // held input: stays at equilibrium
     for i in 0..100 {
         assert_eq!(f.step(i as f64 * 1e-4, 1e-4), fmi2OK, "{:?}", f.messages());
     }
     let o3 = f.outputs();
-    assert!((o3[1] - k0 * 1e-3).abs() < 1e-9 * k0, "{o3:?}");
+    let eh = (o3[1] - k0 * 1e-3).abs() / (k0 * 1e-3);
+    eprintln!("held input, 100 steps: F2 off the equilibrium by {eh:.1e} k0 X");
+    assert!(eh <= HELD_INPUT_MAX, "{o3:?}");
     let mut t = 0.0;
     assert_eq!(unsafe { fmi2GetRealStatus(f.c, fmi2LastSuccessfulTime, &mut t) }, fmi2OK);
     assert!((t - 0.01).abs() < 1e-12);
@@ -80,7 +100,9 @@ fn direct_feedthrough_after_setting_an_input() {
     let o0 = f.outputs();
     assert_eq!(f.set(&[Var::X1], &[1e-6]), fmi2OK);
     let o1 = f.outputs();
-    assert!(((o1[0] - o0[0]) + p.k1 * 1e-6).abs() < 1e-9, "{o0:?} {o1:?}");
+    let e = ((o1[0] - o0[0]) + p.k1 * 1e-6).abs();
+    eprintln!("direct feedthrough dF1 + k1 dx1 = {e:.1e} N");
+    assert!(e <= FEEDTHROUGH_MAX, "{o0:?} {o1:?}");
     assert_eq!(o1[1], o0[1]);
     assert_eq!(o1[2], o0[2]);
 }
@@ -191,7 +213,12 @@ fn nan_and_inf_inputs_are_rejected_and_instance_stays_usable() {
     let (_, v) = f.get(&[Var::X1, Var::X2]);
     assert_eq!(v, vec![1e-4, 0.0], "nothing was changed by the rejected calls");
     assert_eq!(f.step(0.0, 1e-5), fmi2OK);
-    assert!(f.outputs().iter().all(|v| v.is_finite()));
+    // the same step of an instance that never saw the rejected calls: bit-identical
+    let g = Fmu::new();
+    g.init(0.0, None);
+    assert_eq!(g.set(&[Var::X1], &[1e-4]), fmi2OK);
+    assert_eq!(g.step(0.0, 1e-5), fmi2OK);
+    assert_eq!(bits(&[f.outputs()]), bits(&[g.outputs()]));
 }
 
 #[test]
@@ -329,9 +356,9 @@ fn input_derivatives_make_a_ramp_exact_at_the_end_of_the_step() {
     let (oa, ob) = (a.outputs(), b.outputs());
     let (_, xa) = a.get(&[Var::X1]);
     assert!((xa[0] - 1e-4).abs() < 1e-18, "input continued along its derivative: {xa:?}");
-    for i in 0..2 {
-        assert!((oa[i] - ob[i]).abs() < 1e-9 * 96.0, "{oa:?} {ob:?}");
-    }
+    let e = (oa[0] - ob[0]).abs().max((oa[1] - ob[1]).abs());
+    eprintln!("ramp, one step of 1 ms vs 100 steps of 10 us: {e:.1e} N");
+    assert!(e <= RAMP_ONE_VS_MANY_MAX, "{oa:?} {ob:?}");
 }
 
 /// Bound on max |F_full - F_compressed| / max |F| over 1e5 internal steps (see the test).
