@@ -8,6 +8,24 @@ use num_complex::Complex64;
 mod common;
 use common::Rng;
 
+// Bounds of the noise-free fits (parameters fitted back from exact synthetic spectra),
+// 3-10x the values measured today (`-- --nocapture` prints them). The noisy tests assert
+// the criterion (2 % / 5 %) and consistency with the Cramér–Rao bound instead.
+/// Default bushing, K12 + K11, 200 lines: worst relative parameter error, measured 1.5e-14;
+/// rms residual, measured 1.1e-15.
+const NOISE_FREE_DEFAULT_MAX: (f64, f64) = (1e-13, 1e-14);
+/// Asymmetric bushing: worst relative parameter error with K12 + K11, K12 + K22 and all
+/// three columns; measured 3.5e-13 (K12 + K11).
+const NOISE_FREE_ASYMMETRIC_MAX: f64 = 2e-12;
+/// 20 random bushings: worst relative parameter error over all; measured 6.2e-13.
+const NOISE_FREE_RANDOM_MAX: f64 = 5e-12;
+/// Fit from the CSV text (the digits the CSV keeps limit it): worst relative error.
+const CSV_ROUND_TRIP_MAX: f64 = 1e-8;
+/// The CLI fit on 60 lines from a CSV file: worst relative error; rms residual.
+const CLI_FIT_MAX: (f64, f64) = (1e-8, 1e-12);
+/// linearised_std vs numpy/mpmath (analysis_fit_cr.json), relative.
+const LINEARISED_STD_MAX: f64 = 1e-5;
+
 /// "1 % noise" on both measured columns: magnitude x (1 + 0.01 g1), phase x (1 + 0.01 g2),
 /// g Gaussian (std 1).
 fn noisy(m: &Measurement, level: f64, seed: u64) -> Measurement {
@@ -63,9 +81,9 @@ fn k12_k11_noise_free_to_near_machine_precision() {
         let e = errors(&r.params, &truth);
         eprintln!("noise-free: {e:?} rms {:.2e}", r.rms_residual);
         for (i, v) in e.iter().enumerate() {
-            assert!(*v < 1e-8, "{} off by {v:e}", Params::NAMES[i]);
+            assert!(*v <= NOISE_FREE_DEFAULT_MAX.0, "{} off by {v:e}", Params::NAMES[i]);
         }
-        assert!(r.rms_residual < 1e-12);
+        assert!(r.rms_residual <= NOISE_FREE_DEFAULT_MAX.1, "{:e}", r.rms_residual);
         assert!(!r.interchangeable_elements);
         assert!(r.undetermined.is_empty(), "{:?}", r.undetermined);
     }
@@ -167,14 +185,16 @@ fn k12_k11_noise_free_asymmetric_bushing() {
     let e = errors(&r.params, &truth);
     eprintln!("asymmetric noise-free: errors {e:?} rms {:.2e}", r.rms_residual);
     for (i, v) in e.iter().enumerate() {
-        assert!(*v < 1e-10, "{} off by {v:e}", Params::NAMES[i]);
+        assert!(*v <= NOISE_FREE_ASYMMETRIC_MAX, "{} off by {v:e}", Params::NAMES[i]);
     }
     // the same with K22 instead of K11, and with all three columns
     for cols in [vec![Which::K12, Which::K22], vec![Which::K12, Which::K11, Which::K22]] {
         let m = Measurement::synthesize(&truth, &grid(), &cols).unwrap();
         let r = fit(&m, &FitOptions::default()).unwrap();
-        for (i, v) in errors(&r.params, &truth).iter().enumerate() {
-            assert!(*v < 1e-10, "{cols:?}: {} off by {v:e}", Params::NAMES[i]);
+        let e = errors(&r.params, &truth);
+        eprintln!("asymmetric noise-free {cols:?}: worst error {:.2e}", e.iter().cloned().fold(0.0, f64::max));
+        for (i, v) in e.iter().enumerate() {
+            assert!(*v <= NOISE_FREE_ASYMMETRIC_MAX, "{cols:?}: {} off by {v:e}", Params::NAMES[i]);
         }
     }
 }
@@ -204,13 +224,13 @@ fn random_bushings_noise_free() {
         let e = errors(&r.params, &truth);
         let worst = e.iter().cloned().fold(0.0, f64::max);
         eprintln!("random set {set}: worst rel error {worst:.2e} rms {:.2e} {truth:?}", r.rms_residual);
-        if worst < 1e-8 {
+        if worst <= NOISE_FREE_RANDOM_MAX {
             ok += 1;
         } else {
             failures.push((set, worst, truth));
         }
     }
-    eprintln!("random sets: {ok} of {n} fitted back to 1e-8");
+    eprintln!("random sets: {ok} of {n} fitted back to {NOISE_FREE_RANDOM_MAX:e}");
     assert!(failures.is_empty(), "{failures:?}");
 }
 
@@ -222,9 +242,9 @@ fn csv_round_trip_and_fit_from_csv() {
     assert!(text.starts_with("f_hz,k12_mag,k12_phase_deg,k11_mag,k11_phase_deg\n"));
     let back = parse_csv(&text).unwrap();
     let r = fit(&back, &FitOptions::default()).unwrap();
-    for v in errors(&r.params, &truth) {
-        assert!(v < 1e-8);
-    }
+    let worst = errors(&r.params, &truth).iter().cloned().fold(0.0, f64::max);
+    eprintln!("fit from CSV text: worst error {worst:.2e}");
+    assert!(worst <= CSV_ROUND_TRIP_MAX, "{worst:e}");
 }
 
 #[test]
@@ -304,8 +324,10 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
     let o = Command::new(exe).arg("fit").arg(&csv).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
     let p: Params = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    for (i, v) in errors(&p, &truth).iter().enumerate() {
-        assert!(*v < 1e-8, "CLI fit: {} off by {v:e}", Params::NAMES[i]);
+    let e = errors(&p, &truth);
+    eprintln!("CLI fit: worst error {:.2e}", e.iter().cloned().fold(0.0, f64::max));
+    for (i, v) in e.iter().enumerate() {
+        assert!(*v <= CLI_FIT_MAX.0, "CLI fit: {} off by {v:e}", Params::NAMES[i]);
     }
     // the parameter file has exactly the FMU parameter names
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
@@ -315,7 +337,8 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
     names.sort();
     assert_eq!(keys, names);
     let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(rep["rms_residual"].as_f64().unwrap() < 1e-12);
+    eprintln!("CLI fit: rms residual {:.2e}", rep["rms_residual"].as_f64().unwrap());
+    assert!(rep["rms_residual"].as_f64().unwrap() <= CLI_FIT_MAX.1);
     // element 1 of this bushing (c1 = 1.5e5 at alpha1 = 0.12 in series with the stiffer
     // k1) is weakly identified: with 60 lines and the assumed 1e-3 data error floor the
     // report flags c1 (and at most alpha1) by its standard error, and names the reason
@@ -356,6 +379,7 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
 fn linearised_std_matches_independent_reference() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/analysis_fit_cr.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut worst = 0.0f64;
     for c in v["cases"].as_array().unwrap() {
         let p: Params = serde_json::from_value(c["params"].clone()).unwrap();
         let n = c["lines"].as_u64().unwrap() as usize;
@@ -365,8 +389,10 @@ fn linearised_std_matches_independent_reference() {
             for i in 0..7 {
                 let want = c[key][i].as_f64().unwrap();
                 eprintln!("{} {n} {key} {}: {:.5e} vs {:.5e}", c["case"], Params::NAMES[i], got[i], want);
-                assert!(rel(got[i], want) < 1e-5, "{} {n} {key} {}: {} vs {}", c["case"], Params::NAMES[i], got[i], want);
+                assert!(rel(got[i], want) <= LINEARISED_STD_MAX, "{} {n} {key} {}: {} vs {}", c["case"], Params::NAMES[i], got[i], want);
+                worst = worst.max(rel(got[i], want));
             }
         }
     }
+    eprintln!("linearised_std vs the independent reference: worst rel. difference {worst:.2e}");
 }

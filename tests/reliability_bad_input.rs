@@ -457,9 +457,18 @@ fn every_parameter_out_of_range_names_itself_and_its_range_at_exit_initializatio
     assert_eq!(n, out_of_range_cases().len() + 5);
 }
 
+/// Edge values inside the ranges: max |F - F_exact| / max |F_exact| over the first 50
+/// steps (0.5 ms) of the step-like input, per case in the order of the test's list, ~5x
+/// today's values: 7.2e-5, 7.4e-5, 1.35e-4, 2.3e-3, 7.0e-5, 1.2e-4, 9.8e-5, 9.9e-5. (`run`
+/// continues each input along its tangent, which misses the next sample by h^2 x''/2:
+/// that input error, not the solver's, dominates these values.)
+const EDGE_CASE_MAX: [f64; 8] = [3.6e-4, 3.7e-4, 7e-4, 1.2e-2, 3.5e-4, 6e-4, 5e-4, 5e-4];
+
 #[test]
 fn edge_values_inside_the_ranges_are_accepted_and_run() {
-    // the limits of the ranges from inside: no rejection, no panic, finite outputs
+    // the limits of the ranges from inside: no rejection, no panic, and outputs that agree
+    // with the exact reference (src/reference.rs) for the same parameters and input
+    use fractional_isolator::reference::{exact_responses, Excitation};
     let cases: [(&[Var], &[f64]); 8] = [
         (&[Var::C1, Var::C2], &[0.0, 0.0]),
         (&[Var::Alpha1, Var::Alpha2], &[1e-6, 1e-6]),
@@ -471,14 +480,22 @@ fn edge_values_inside_the_ranges_are_accepted_and_run() {
         (&[Var::MaxStep], &[1e-6]),
         (&[Var::Horizon], &[1e-3]),
     ];
-    for (vs, xs) in cases {
+    for ((vs, xs), bound) in cases.into_iter().zip(EDGE_CASE_MAX) {
         let f = Fmu::new();
         assert_eq!(f.setup(0.0, Some(0.01)), fmi2OK);
         assert_eq!(f.set(vs, xs), fmi2OK);
         assert_eq!(f.enter(), fmi2OK);
         assert_eq!(f.exit(), fmi2OK, "{vs:?} = {xs:?}: {:?}", f.messages());
         let r = run(&f, 0.0, H, 50);
-        assert!(r.iter().flatten().all(|v| v.is_finite()), "{vs:?} = {xs:?}: {:?}", r.last());
+        let names = [Var::M, Var::K1, Var::K2, Var::C1, Var::C2, Var::Alpha1, Var::Alpha2];
+        let (_, pv) = f.get(&names);
+        let p = fractional_isolator::Params { m: pv[0], k1: pv[1], k2: pv[2], c1: pv[3], c2: pv[4], alpha1: pv[5], alpha2: pv[6] };
+        let ts: Vec<f64> = (1..=50).map(|i| i as f64 * H).collect();
+        let exact = exact_responses(&p, &Excitation::step_like(0.0, 1e-3, 2e-3), &Excitation::constant(0.0), &ts).unwrap();
+        let scale = exact.iter().map(|e| e.f1.abs().max(e.f2.abs())).fold(0.0, f64::max);
+        let err = r.iter().zip(&exact).map(|(o, e)| (o[0] - e.f1).abs().max((o[1] - e.f2).abs())).fold(0.0, f64::max) / scale;
+        eprintln!("{vs:?} = {xs:?}: max |F - F_exact| / max |F_exact| = {err:.2e} over 50 steps (bound {bound:.0e})");
+        assert!(err <= bound, "{vs:?} = {xs:?}: {err:e}");
     }
 }
 
