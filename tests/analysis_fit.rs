@@ -15,16 +15,17 @@ use common::Rng;
 /// rms residual, measured 1.1e-15.
 const NOISE_FREE_DEFAULT_MAX: (f64, f64) = (1e-13, 1e-14);
 /// Asymmetric bushing: worst relative parameter error with K12 + K11, K12 + K22 and all
-/// three columns; measured 3.5e-13 (K12 + K11).
+/// three columns; measured 3.5e-13, 9.6e-14, 2.1e-13.
 const NOISE_FREE_ASYMMETRIC_MAX: f64 = 2e-12;
 /// 20 random bushings: worst relative parameter error over all; measured 6.2e-13.
 const NOISE_FREE_RANDOM_MAX: f64 = 5e-12;
-/// Fit from the CSV text (the digits the CSV keeps limit it): worst relative error.
-const CSV_ROUND_TRIP_MAX: f64 = 1e-8;
-/// The CLI fit on 60 lines from a CSV file: worst relative error; rms residual.
-const CLI_FIT_MAX: (f64, f64) = (1e-8, 1e-12);
-/// linearised_std vs numpy/mpmath (analysis_fit_cr.json), relative.
-const LINEARISED_STD_MAX: f64 = 1e-5;
+/// Fit from the CSV text: worst relative error; measured 1.7e-14.
+const CSV_ROUND_TRIP_MAX: f64 = 1e-13;
+/// The CLI fit on 60 lines from a CSV file: worst relative error, measured 8.2e-13; rms
+/// residual, measured 1.1e-15.
+const CLI_FIT_MAX: (f64, f64) = (5e-12, 1e-14);
+/// linearised_std vs numpy/mpmath (analysis_fit_cr.json), relative; measured 1.2e-10.
+const LINEARISED_STD_MAX: f64 = 1e-9;
 
 /// "1 % noise" on both measured columns: magnitude x (1 + 0.01 g1), phase x (1 + 0.01 g2),
 /// g Gaussian (std 1).
