@@ -185,10 +185,18 @@ mod tests {
         let p = Params::default();
         let pole = p.pole().unwrap();
         // model.md: lambda = -105.614131515 + 3478.88560182 i, period 1.80609 ms
-        assert!((pole.lambda.re + 105.614131515).abs() < 1e-6, "{}", pole.lambda);
-        assert!((pole.lambda.im - 3478.88560182).abs() < 1e-5, "{}", pole.lambda);
-        assert!((pole.damped_period() * 1e3 - 1.80609).abs() < 1e-5);
-        assert!(p.z(pole.lambda).norm() < 1e-6 * p.k1);
+        let d = [
+            (pole.lambda.re + 105.614131515).abs(),
+            (pole.lambda.im - 3478.88560182).abs(),
+            (pole.damped_period() * 1e3 - 1.80609).abs(),
+            p.z(pole.lambda).norm() / (p.m * pole.lambda.norm_sqr() + p.k1 + p.k2),
+        ];
+        eprintln!("pole vs model.md: |d re| {:.1e}, |d im| {:.1e}, |d period| {:.1e} ms; |Z|/scale {:.1e}", d[0], d[1], d[2], d[3]);
+        // bounds: half a unit of the last digit model.md gives (measured 2.5e-10, 4.8e-10,
+        // 1.4e-6) and 10x the residual measured (5e-17)
+        for (i, b) in [5e-10, 5e-9, 5e-6, 5e-16].iter().enumerate() {
+            assert!(d[i] <= *b, "{i}: {:e} {}", d[i], pole.lambda);
+        }
     }
     #[test]
     fn heavily_damped_has_no_oscillatory_pole() {
@@ -200,18 +208,24 @@ mod tests {
         // the root itself still exists and is a zero of Z in quadrant II
         let r = p.root().unwrap();
         assert!(r.lambda.re < 0.0 && r.lambda.im > 0.0);
-        assert!(p.z(r.lambda).norm() < 1e-9 * (p.m * r.lambda.norm_sqr()));
+        let res = p.z(r.lambda).norm() / (p.m * r.lambda.norm_sqr() + p.k1 + p.k2);
+        eprintln!("heavily damped root: |Z|/scale {res:.1e}");
+        assert!(res <= 1e-15, "{res:e}"); // measured 1.8e-16
     }
     #[test]
     fn roots_over_a_parameter_sweep_are_zeros() {
+        let mut worst = 0.0f64;
         for &a in &[0.01, 0.1, 0.3, 0.5, 0.7, 0.95] {
             for &c in &[0.0, 1e3, 1e5, 1e6, 1e7] {
                 let p = Params { alpha1: a, alpha2: a * 0.5, c1: c, c2: 2.0 * c, ..Params::default() };
                 let r = p.root().unwrap();
                 let scale = p.m * r.lambda.norm_sqr() + p.k1 + p.k2;
-                assert!(p.z(r.lambda).norm() < 1e-10 * scale, "a={a} c={c} {}", r.lambda);
+                let res = p.z(r.lambda).norm() / scale;
+                worst = worst.max(res);
+                assert!(res <= 1e-15, "a={a} c={c} {}: {res:e}", r.lambda);
                 assert!(r.lambda.im > 0.0 && r.lambda.re <= 0.0);
             }
         }
+        eprintln!("parameter sweep: worst |Z|/scale {worst:.1e}"); // measured 2.7e-16
     }
 }

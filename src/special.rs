@@ -263,13 +263,16 @@ mod tests {
     #[test]
     fn closed_forms() {
         // b = 1: e^z; b = 2: (e^z - 1)/z
+        let mut worst = (0.0f64, 0.0f64);
         for &(re, im) in &[(0.3, 0.1), (-3.0, 4.0), (20.0, -30.0), (-60.0, 1.0), (-7.0, 0.0), (2.0, 80.0)] {
             let z = Complex64::new(re, im);
             let e = hyp1f1_1(1.0, z).unwrap();
-            assert!((e - z.exp()).norm() <= 1e-13 * z.exp().norm(), "{z} {e}");
             let f = hyp1f1_1(2.0, z).unwrap();
-            assert!((f - phi1(z)).norm() <= 1e-13 * phi1(z).norm(), "{z} {f}");
+            worst.0 = worst.0.max((e - z.exp()).norm() / z.exp().norm());
+            worst.1 = worst.1.max((f - phi1(z)).norm() / phi1(z).norm());
         }
+        eprintln!("1F1(1; 1; z) vs e^z {:.1e}, 1F1(1; 2; z) vs phi1 {:.1e}", worst.0, worst.1);
+        assert!(worst.0 <= 1e-14 && worst.1 <= 1e-14, "{worst:?}"); // measured 0 and 1.4e-15
     }
     #[test]
     fn bad_b_is_an_error() {
@@ -280,6 +283,7 @@ mod tests {
     fn gauss_legendre_integrates_polynomials() {
         let (x, w) = gauss_legendre(12);
         let s: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(22)).sum();
-        assert!((s - 2.0 / 23.0).abs() < 1e-15);
+        eprintln!("Gauss-Legendre 12 points, x^22: {:.1e}", (s - 2.0 / 23.0).abs());
+        assert!((s - 2.0 / 23.0).abs() < 1e-16); // measured 1.4e-17
     }
 }

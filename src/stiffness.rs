@@ -66,8 +66,13 @@ mod tests {
     fn static_limit_is_k0() {
         let p = Params::default();
         let k = p.stiffness_hz(1e-30);
+        // K = k0 + O(s^alpha): at 1e-30 Hz, |s|^0.15 c/k ~ 1e-5 (c/k = 0.1 s^alpha)
+        let w = 2.0 * std::f64::consts::PI * 1e-30;
+        let expect = 0.1 * w.powf(p.alpha1);
         for v in [k.k11, k.k12, k.k22] {
-            assert!((v.re / p.k0() - 1.0).abs() < 1e-4, "{v}");
+            let d = (v / p.k0() - 1.0).norm();
+            eprintln!("K(1e-30 Hz)/k0 - 1 = {d:.2e} (s^alpha c/k = {expect:.2e})");
+            assert!(d <= 2.0 * expect, "{v}");
         }
     }
     #[test]
@@ -76,10 +81,13 @@ mod tests {
         let s = Complex64::new(-3.0, 700.0);
         let k = p.stiffness(s);
         // K11 = P1 - P1^2/Z
-        assert!((k.k11 - (k.p1 - k.p1 * k.p1 / k.z)).norm() < 1e-9 * k.k11.norm());
-        // dz by central difference
+        let d = (k.k11 - (k.p1 - k.p1 * k.p1 / k.z)).norm() / k.k11.norm();
+        // dz by central difference (truncation ~ h^2 |Z^(3)|/6, rounding ~ eps |Z| / h)
         let h = 1e-3;
         let num = (p.z(s + h) - p.z(s - h)) / (2.0 * h);
-        assert!((num - p.dz(s)).norm() < 1e-6 * p.dz(s).norm());
+        let dd = (num - p.dz(s)).norm() / p.dz(s).norm();
+        eprintln!("K11 identity {d:.1e}, dZ/ds vs central difference {dd:.1e}");
+        assert!(d <= 1e-15, "{d:e}"); // measured 2.1e-16
+        assert!(dd <= 1e-9, "{dd:e}"); // measured 3.0e-10
     }
 }

@@ -151,9 +151,10 @@ mod tests {
     use super::*;
     #[test]
     fn gamma_values() {
-        assert!((gamma(0.5) - std::f64::consts::PI.sqrt()).abs() < 1e-14);
-        assert!((gamma(5.0) - 24.0).abs() < 1e-12);
-        assert!((gamma(0.15) / GAMMA_015 - 1.0).abs() < 1e-14);
+        let d = [(gamma(0.5) / std::f64::consts::PI.sqrt() - 1.0).abs(), (gamma(5.0) / 24.0 - 1.0).abs(), (gamma(0.15) / GAMMA_015 - 1.0).abs()];
+        eprintln!("Gamma(0.5), Gamma(5), Gamma(0.15): relative errors {:.1e} {:.1e} {:.1e}", d[0], d[1], d[2]);
+        // measured 0, 0, 6.7e-16
+        assert!(d.iter().all(|d| *d <= 5e-15), "{d:?}");
     }
     const GAMMA_015: f64 = 6.220_272_874_049_878; // mpmath
     #[test]
@@ -161,10 +162,15 @@ mod tests {
         let eta = 0.3;
         let t = 0.02;
         let i0 = power_exp_integral(eta, 0.0, t);
-        assert!((i0 - t.powf(eta) / eta).abs() < 1e-15);
+        let d0 = (i0 / (t.powf(eta) / eta) - 1.0).abs();
         let ip = power_exp_integral(eta, 1e-9, t);
         let im = power_exp_integral(eta, -1e-9, t);
-        // I(c) - I(0) ~ c t^(1+eta)/(1+eta): relative 5e-12 here
-        assert!((ip - i0).abs() < 1e-10 * i0 && (im - i0).abs() < 1e-10 * i0);
+        // I(c) - I(0) = c t^(1+eta)/(1+eta) + O(c^2): the first-order term, both signs
+        let slope = t.powf(1.0 + eta) / (1.0 + eta);
+        let (dp, dm) = (((ip - i0) / (1e-9 * slope) - 1.0).abs(), ((i0 - im) / (1e-9 * slope) - 1.0).abs());
+        eprintln!("I(0) vs t^eta/eta {d0:.1e}; (I(+-1e-9) - I(0)) / first-order term - 1: {dp:.1e} {dm:.1e}");
+        assert!(d0 <= 1e-15, "{d0:e}");
+        // measured 6e-5, 1.1e-4: the rounding of I(0) (1e-16) over a difference of 5e-12 of it
+        assert!(dp <= 1e-3 && dm <= 1e-3, "{dp:e} {dm:e}");
     }
 }
