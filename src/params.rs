@@ -110,7 +110,8 @@ mod tests {
     #[test]
     fn each_violation_names_the_parameter() {
         let base = Params::default();
-        let cases: [(&str, fn(&mut Params)); 9] = [
+        type Violation = (&'static str, fn(&mut Params));
+        let cases: [Violation; 9] = [
             ("m", |p| p.m = 0.0),
             ("k1", |p| p.k1 = -1.0),
             ("k2", |p| p.k2 = f64::NAN),

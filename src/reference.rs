@@ -308,13 +308,13 @@ impl CutQuadrature {
         let mut acc = [Complex64::new(0.0, 0.0); 5];
         for ((l, w), rho) in self.l.iter().zip(&self.w).zip(&self.rho) {
             let c = *w * cut_mode_convolution(*l, p, ept, t);
-            for i in 0..5 {
-                acc[i] += c * rho[i];
+            for (a, r) in acc.iter_mut().zip(rho) {
+                *a += c * r;
             }
         }
         let c_lo = cut_mode_convolution(self.l_min, p, ept, t);
-        for i in 0..5 {
-            acc[i] += self.low_coef[i] * c_lo + self.high_coef[i] * ept;
+        for ((a, lo), hi) in acc.iter_mut().zip(&self.low_coef).zip(&self.high_coef) {
+            *a += lo * c_lo + hi * ept;
         }
         acc
     }
@@ -366,8 +366,8 @@ impl Oracle {
         let mut out = self.cut.fold(p, ept, t);
         let c = exp_convolution(self.lambda, p, t);
         let cb = exp_convolution(self.lambda.conj(), p, t);
-        for i in 0..5 {
-            out[i] += self.residues[i] * c + self.residues[i].conj() * cb;
+        for (o, r) in out.iter_mut().zip(&self.residues) {
+            *o += r * c + r.conj() * cb;
         }
         out
     }

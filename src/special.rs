@@ -218,7 +218,7 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut x = vec![0.0; n];
     let mut w = vec![0.0; n];
     let nf = n as f64;
-    for i in 0..(n + 1) / 2 {
+    for i in 0..n.div_ceil(2) {
         let mut r = (PI * (i as f64 + 0.75) / (nf + 0.5)).cos();
         let mut dp = 1.0;
         for _ in 0..100 {

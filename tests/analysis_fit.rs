@@ -66,11 +66,9 @@ fn grid() -> Vec<f64> {
 }
 
 fn check_within(e: &[f64; 7], tight: f64, loose: f64) {
-    for i in 0..3 {
-        assert!(e[i] < tight, "{} off by {:.3e} (> {tight})", Params::NAMES[i], e[i]);
-    }
-    for i in 3..7 {
-        assert!(e[i] < loose, "{} off by {:.3e} (> {loose})", Params::NAMES[i], e[i]);
+    for (i, (v, name)) in e.iter().zip(Params::NAMES).enumerate() {
+        let tol = if i < 3 { tight } else { loose };
+        assert!(*v < tol, "{name} off by {v:.3e} (> {tol})");
     }
 }
 
@@ -113,9 +111,9 @@ fn k12_k11_with_one_percent_noise_issue_criterion() {
     let noise = NoiseModel::RelativePhase { floor_rad: 1e-3 };
     let cr = linearised_std(&truth, &f, &cols, noise, 0.01).unwrap();
     eprintln!("{DENSE_LINES} lines, relative-phase noise 1 %: Cramér–Rao rel std {:?}", cr.map(|v| format!("{:.3}%", 100.0 * v)));
-    for i in 0..7 {
+    for (i, (c, name)) in cr.iter().zip(Params::NAMES).enumerate() {
         let tol = if i < 3 { 0.02 } else { 0.05 };
-        assert!(3.0 * cr[i] < tol, "{}: CR std {} leaves no margin", Params::NAMES[i], cr[i]);
+        assert!(3.0 * c < tol, "{name}: CR std {c} leaves no margin");
     }
     let clean = Measurement::synthesize(&truth, &f, &cols).unwrap();
     let mut worst_sigma = 0.0f64;

@@ -653,7 +653,7 @@ impl Ctx {
                 self.stats.steps_mutated += 1;
             }
             let t_new = model_of(c).time;
-            if !((t_new - (time + h)).abs() <= time_tol(time + h)) {
+            if (t_new - (time + h)).abs() > time_tol(time + h) || t_new.is_nan() {
                 self.fail(format!("time after a step of {h:e} from {time:e} is {t_new:e}"));
             }
         }
@@ -970,7 +970,7 @@ impl Ctx {
             let mut b = self.blobs[j].bytes.clone();
             let origin = Some((self.blobs[j].state, self.blobs[j].dirty, self.blobs[j].mutated));
             match self.r.below(9) {
-                0 | 1 | 2 => (b, true, origin),
+                0..=2 => (b, true, origin),
                 3 => {
                     let n = self.r.below(b.len());
                     b.truncate(n);

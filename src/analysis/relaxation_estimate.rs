@@ -132,7 +132,7 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     let k0 = p.k0();
     let r = pole.res_k12;
     let kr0 = k0 + 2.0 * (r / pole.lambda).re;
-    if !(kr0.abs() > 0.0) || !kr0.is_finite() {
+    if kr0 == 0.0 || !kr0.is_finite() {
         return Err(AnalysisError::Numerical(format!("K_r(0) = {kr0}: no relaxation part to estimate")));
     }
     let f = fit_band.frequencies()?;
