@@ -92,6 +92,15 @@ impl Params {
         (self.k1 * x1 + self.k2 * x2) / (self.k1 + self.k2)
     }
 
+    /// The static equilibrium with the sleeves at `x1`, `x2`: `[F1, F2, y]` with
+    /// `F1 = k1 (y0 - x1) = k0 (x2 - x1)`, `F2 = -F1` (no force on the mass) and
+    /// `y0 = equilibrium_y(x1, x2)`. The one place the formula is written: the exact
+    /// reference, the stepper's initial state and the FMU before initialization use it.
+    pub fn equilibrium(&self, x1: f64, x2: f64) -> [f64; 3] {
+        let f1 = self.k0() * (x2 - x1);
+        [f1, -f1, self.equilibrium_y(x1, x2)]
+    }
+
     /// Parameters with element 1 and element 2 swapped (K12 is invariant under this).
     pub fn swapped(&self) -> Self {
         Params { m: self.m, k1: self.k2, k2: self.k1, c1: self.c2, c2: self.c1, alpha1: self.alpha2, alpha2: self.alpha1 }

@@ -374,8 +374,8 @@ impl Oracle {
 
     fn response(&self, x1: &Excitation, x2: &Excitation, t: f64) -> Result<Response, Error> {
         let p = &self.p;
-        let f0 = p.k0() * (x2.x0 - x1.x0);
-        let mut r = Response { f1: f0, f2: -f0, y: p.equilibrium_y(x1.x0, x2.x0) };
+        let [f1, f2, y] = p.equilibrium(x1.x0, x2.x0);
+        let mut r = Response { f1, f2, y };
         for e in &x1.terms {
             let h = self.proper_responses(e.rate, t);
             let elastic = p.k1 * (e.rate * t).exp();
