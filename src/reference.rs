@@ -475,17 +475,25 @@ mod tests {
     fn convolution_forms_agree() {
         let q = Complex64::new(-105.6, 3478.9);
         let p = Complex64::new(0.0, 3455.8);
+        let mut worst = 0.0f64;
         for &t in &[1e-6, 1e-3, 0.05] {
             let direct = ((q * t).exp() - (p * t).exp()) / (q - p);
-            assert!((exp_convolution(q, p, t) - direct).norm() < 1e-12 * direct.norm().max(1e-6));
-            assert!((exp_convolution(p, q, t) - direct).norm() < 1e-12 * direct.norm().max(1e-6));
+            for v in [exp_convolution(q, p, t), exp_convolution(p, q, t)] {
+                worst = worst.max((v - direct).norm() / direct.norm());
+            }
         }
+        // the direct form cancels: |q - p| t ~ 0.02 at t = 1e-6 costs ~eps / 0.02
+        eprintln!("exp_convolution vs the direct form: {worst:.1e}");
+        assert!(worst <= 1.5e-12, "{worst:e}"); // measured 3.2e-13
         let p = Complex64::new(-500.0, 0.0);
+        let mut worst = 0.0f64;
         for &l in &[1.0, 499.9999, 500.0, 500.1, 1e6] {
             let t = 0.01;
             let ept = (p * t).exp();
             let want = exp_convolution(Complex64::new(-l, 0.0), p, t);
-            assert!((cut_mode_convolution(l, p, ept, t) - want).norm() < 1e-13 * want.norm());
+            worst = worst.max((cut_mode_convolution(l, p, ept, t) - want).norm() / want.norm());
         }
+        eprintln!("cut_mode_convolution vs exp_convolution: {worst:.1e}");
+        assert!(worst <= 5e-15, "{worst:e}"); // measured 6.0e-16
     }
 }
