@@ -399,11 +399,9 @@ fn out_of_range_cases() -> Vec<(Var, f64, &'static str)> {
         (Var::Alpha2, 2.0, "parameter alpha2 = 2 is out of range: allowed 0 < alpha2 < 1"),
         (Var::MaxStep, 0.0, "setting max_step = 0 is out of range: allowed finite max_step > 0 [s]"),
         (Var::MaxStep, -1e-5, "setting max_step = -1e-5 is out of range: allowed finite max_step > 0 [s]"),
-        // too large for the stiffest discrete mode of the default bushing
-        (Var::MaxStep, 1e-2, "setting max_step = 0.01 is out of range: allowed max_step * omega_max <= 1"),
         (Var::Horizon, -1.0, "parameter horizon = -1 is out of range: allowed finite horizon >= 0 [s] (0 = derived from the stop time)"),
-        // a mass so small that the default max_step is unstable: named as max_step with the formula
-        (Var::M, 1e-9, "max_step * omega_max <= 1 with omega_max^2 = (k1 + k2 + c1"),
+        // (a max_step too large for the stiffest mode, or a mass so small that the default
+        // max_step is, are no longer refused: the stepper sub-steps; edge_values_... runs them)
     ]
 }
 
@@ -459,17 +457,18 @@ fn every_parameter_out_of_range_names_itself_and_its_range_at_exit_initializatio
 
 /// Edge values inside the ranges: max |F - F_exact| / max |F_exact| over the first 50
 /// steps (0.5 ms) of the step-like input, per case in the order of the test's list, ~5x
-/// today's values: 7.2e-5, 7.4e-5, 1.35e-4, 2.3e-3, 7.0e-5, 1.2e-4, 9.8e-5, 9.9e-5. (`run`
+/// today's values: 7.2e-5, 7.4e-5, 1.35e-4, 2.3e-3, 7.0e-5, 1.2e-4, 9.8e-5, 9.9e-5, 3.1e-2
+/// (max_step = 1e-2 at communication steps of 1e-5 s), 7.0e-5. (`run`
 /// continues each input along its tangent, which misses the next sample by h^2 x''/2:
 /// that input error, not the solver's, dominates these values.)
-const EDGE_CASE_MAX: [f64; 8] = [3.6e-4, 3.7e-4, 7e-4, 1.2e-2, 3.5e-4, 6e-4, 5e-4, 5e-4];
+const EDGE_CASE_MAX: [f64; 10] = [3.6e-4, 3.7e-4, 7e-4, 1.2e-2, 3.5e-4, 6e-4, 5e-4, 5e-4, 1.5e-1, 3.5e-4];
 
 #[test]
 fn edge_values_inside_the_ranges_are_accepted_and_run() {
     // the limits of the ranges from inside: no rejection, no panic, and outputs that agree
     // with the exact reference (src/reference.rs) for the same parameters and input
     use fractional_isolator::reference::{exact_responses, Excitation};
-    let cases: [(&[Var], &[f64]); 8] = [
+    let cases: [(&[Var], &[f64]); 10] = [
         (&[Var::C1, Var::C2], &[0.0, 0.0]),
         (&[Var::Alpha1, Var::Alpha2], &[1e-6, 1e-6]),
         // near 1 the damping term bounds max_step (stability): with light damping it runs
@@ -479,6 +478,9 @@ fn edge_values_inside_the_ranges_are_accepted_and_run() {
         (&[Var::K1, Var::K2], &[1.0, 1.0]),
         (&[Var::MaxStep], &[1e-6]),
         (&[Var::Horizon], &[1e-3]),
+        // beyond the stability of one step per max_step: the stepper sub-steps
+        (&[Var::MaxStep], &[1e-2]),
+        (&[Var::M], &[1e-9]),
     ];
     for ((vs, xs), bound) in cases.into_iter().zip(EDGE_CASE_MAX) {
         let f = Fmu::new();
