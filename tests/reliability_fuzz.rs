@@ -195,8 +195,8 @@ struct Stats {
     instances: u64,
     steps_ok: u64,
     /// valid steps refused before any change, by reason: past the design horizon, a step
-    /// too small to advance the time
-    refused_steps: [u64; 2],
+    /// too small to advance the time, inputs ramped so far that the forces would overflow
+    refused_steps: [u64; 3],
     /// steps on an instance running an edited state that the FMU refused (state unchanged)
     refused_mutated_steps: u64,
     deserialized_mutated_ok: u64,
@@ -217,13 +217,18 @@ enum Expect {
     /// not known in advance: `Ok(..)` or an argument error
     Either(fmi2Status, State),
     /// a valid step: this status and state, or refused before anything changes (fmi2Error,
-    /// state unchanged) past the design horizon or when the step is too small to advance
-    /// the time; on an edited state, any refusal that leaves the state unchanged
+    /// state unchanged) past the design horizon, when the step is too small to advance the
+    /// time or when the inputs would ramp so far over it that the forces overflow; on an
+    /// edited state, any refusal that leaves the state unchanged
     Step(fmi2Status, State),
 }
 
-/// Why the FMU refuses a step with valid arguments: the messages of the two cases.
-const STEP_REFUSALS: [&str; 2] = ["design horizon", "must be finite and > 0"];
+/// More internal steps per max_step than this (~1 s of work per 1e-5 s step at 100 ns per
+/// internal step) make a run impractical: the FMU should refuse such parameters.
+const MAX_PRACTICAL_SUBSTEPS: u64 = 10_000_000;
+
+/// Why the FMU refuses a step with valid arguments: the messages of the three cases.
+const STEP_REFUSALS: [&str; 3] = ["design horizon", "must be finite and > 0", "the forces would overflow"];
 
 struct Ctx {
     r: Rng,
@@ -256,6 +261,9 @@ impl Ctx {
         }
         let nlog = self.slots[k].log.lock().unwrap().len();
         self.trace.push(format!("[{k}] {} in {pre}: {desc}", func.name()));
+        if std::env::var_os("FUZZ_TRACE").is_some() {
+            eprintln!("{}", self.trace.last().unwrap());
+        }
         let st = match catch_unwind(AssertUnwindSafe(call)) {
             Ok(s) => s,
             Err(_) => self.fail(format!("panic escaped from {}", func.name())),
@@ -628,6 +636,21 @@ impl Ctx {
         let c = self.slots[k].c;
         let m = model_of(c);
         let (time, stop) = (m.time, m.stop_time);
+        // An instance whose parameters need so many internal steps per max_step that one
+        // communication step would run for minutes is a defect of the FMU (it should have
+        // refused them at fmi2ExitInitializationMode): fail with the reason instead of hanging.
+        if self.slots[k].shadow == State::StepComplete {
+            let settings = fractional_isolator::stepper::Settings { max_step: m.max_step, ..Default::default() };
+            let q = settings.substeps(&m.params);
+            if q > MAX_PRACTICAL_SUBSTEPS {
+                self.fail(format!(
+                    "accepted parameters {:?} with max_step {:e} need {q} internal steps per max_step: a step of 1e-5 s would take ~{:.0} s",
+                    m.params,
+                    m.max_step,
+                    q as f64 * 1e-5 / m.max_step * 1e-7
+                ));
+            }
+        }
         let r = &mut self.r;
         let t = if r.chance(0.88) {
             time + if r.chance(0.2) { r.range(-0.4, 0.4) * 1e-9 * time.abs().max(1.0) } else { 0.0 }
@@ -1154,8 +1177,10 @@ impl Stats {
         self.deserialized_mutated_ok += s.deserialized_mutated_ok;
         self.deserialize_rejected += s.deserialize_rejected;
         self.steps_mutated += s.steps_mutated;
-        for i in 0..2 {
+        for i in 0..3 {
             self.refused_steps[i] += s.refused_steps[i];
+        }
+        for i in 0..2 {
             self.set_mutated[i] += s.set_mutated[i];
         }
     }
@@ -1192,8 +1217,8 @@ fn random_call_sequences_through_the_c_api() {
         t0.elapsed().as_secs_f64(), seed0, slowest.0, slowest.1
     );
     eprintln!(
-        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time",
-        s.refused_steps[0], s.refused_steps[1]
+        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time, {} with overflowing forces",
+        s.refused_steps[0], s.refused_steps[1], s.refused_steps[2]
     );
     eprintln!(
         "  edited payloads with a recomputed CRC: {} decoded, {} set into an instance ({} refused), {} DoSteps on them ({} refused)",
