@@ -28,7 +28,8 @@ use crate::params::Params;
 use crate::special::{gamma, gauss_legendre, hyp1f1_1, phi1};
 use crate::tolerances::{
     REFERENCE_CUT_GAUSS_POINTS, REFERENCE_CUT_L_MAX_REL, REFERENCE_CUT_L_MIN_REL, REFERENCE_CUT_PANEL_WIDTH,
-    REFERENCE_JUMP_REL_TOL,
+    REFERENCE_CUT_DIRECT_MIN, REFERENCE_JUMP_REL_TOL, REFERENCE_MOMENT_SERIES_MAX_PT, REFERENCE_MOMENT_SERIES_MAX_TERMS,
+    REFERENCE_MOMENT_SERIES_REL_TOL,
 };
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -205,6 +206,26 @@ pub fn exact_responses(p: &Params, x1: &Excitation, x2: &Excitation, ts: &[f64])
     ts.iter().map(|&t| oracle.response(x1, x2, t)).collect()
 }
 
+/// The branch-cut part of the impulse response of `K12 = P1 P2 / Z` (article Eq. 15 as
+/// corrected: the relaxation impulse response of Sec. 6),
+/// `h_r(t) = int_0^inf rho(l) e^{-l t} dl`, `rho(l) = -(1/pi) Im K12(l e^{i pi})`, at each
+/// t > 0, with the oracle's quadrature (below its lowest node the power-law tail; above the
+/// highest, `l_max = REFERENCE_CUT_L_MAX_REL |lambda|`, `e^{-l t}` is negligible for every
+/// t > 60 / l_max ~ 1e-16 s). Errors: invalid parameters, t <= 0 or not finite.
+pub fn k12_cut_impulse_responses(p: &Params, ts: &[f64]) -> Result<Vec<f64>, Error> {
+    if let Some(&t) = ts.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
+        return Err(Error::Input { name: "t", value: t, allowed: "finite t > 0 [s]" });
+    }
+    let cut = CutQuadrature::new(p, p.root()?.lambda.norm());
+    Ok(ts
+        .iter()
+        .map(|&t| {
+            let nodes: f64 = cut.l.iter().zip(&cut.w).zip(&cut.rho).map(|((l, w), rho)| w * rho[P1P2] * (-l * t).exp()).sum();
+            nodes + cut.low_coef[P1P2] * (-cut.l_min * t).exp()
+        })
+        .collect())
+}
+
 /// Index of each proper transfer function in the residue / density arrays.
 const P1SQ: usize = 0;
 const P1P2: usize = 1;
@@ -287,13 +308,13 @@ impl CutQuadrature {
         let mut acc = [Complex64::new(0.0, 0.0); 5];
         for ((l, w), rho) in self.l.iter().zip(&self.w).zip(&self.rho) {
             let c = *w * cut_mode_convolution(*l, p, ept, t);
-            for i in 0..5 {
-                acc[i] += c * rho[i];
+            for (a, r) in acc.iter_mut().zip(rho) {
+                *a += c * r;
             }
         }
         let c_lo = cut_mode_convolution(self.l_min, p, ept, t);
-        for i in 0..5 {
-            acc[i] += self.low_coef[i] * c_lo + self.high_coef[i] * ept;
+        for ((a, lo), hi) in acc.iter_mut().zip(&self.low_coef).zip(&self.high_coef) {
+            *a += lo * c_lo + hi * ept;
         }
         acc
     }
@@ -315,7 +336,7 @@ fn exp_convolution(q: Complex64, p: Complex64, t: f64) -> Complex64 {
 /// the stable [`exp_convolution`] form otherwise.
 fn cut_mode_convolution(l: f64, p: Complex64, ept: Complex64, t: f64) -> Complex64 {
     let lp = p + l;
-    if (lp * t).norm() >= 1.0 {
+    if (lp * t).norm() >= REFERENCE_CUT_DIRECT_MIN {
         (ept - (-l * t).exp()) / lp
     } else {
         t * ept * phi1(-lp * t)
@@ -345,16 +366,16 @@ impl Oracle {
         let mut out = self.cut.fold(p, ept, t);
         let c = exp_convolution(self.lambda, p, t);
         let cb = exp_convolution(self.lambda.conj(), p, t);
-        for i in 0..5 {
-            out[i] += self.residues[i] * c + self.residues[i].conj() * cb;
+        for (o, r) in out.iter_mut().zip(&self.residues) {
+            *o += r * c + r.conj() * cb;
         }
         out
     }
 
     fn response(&self, x1: &Excitation, x2: &Excitation, t: f64) -> Result<Response, Error> {
         let p = &self.p;
-        let f0 = p.k0() * (x2.x0 - x1.x0);
-        let mut r = Response { f1: f0, f2: -f0, y: p.equilibrium_y(x1.x0, x2.x0) };
+        let [f1, f2, y] = p.equilibrium(x1.x0, x2.x0);
+        let mut r = Response { f1, f2, y };
         for e in &x1.terms {
             let h = self.proper_responses(e.rate, t);
             let elastic = p.k1 * (e.rate * t).exp();
@@ -402,7 +423,7 @@ fn fractional_force(c: f64, a: f64, terms: &[ExpTerm], t: f64) -> Result<f64, Er
             allowed: "t > 0 for an input that jumps at t = 0 (the fractional force is unbounded there)",
         });
     }
-    let sum = if pmax * t <= 0.5 {
+    let sum = if pmax * t <= REFERENCE_MOMENT_SERIES_MAX_PT {
         moment_series(b, terms, t)
     } else {
         let mut s = Complex64::new(0.0, 0.0);
@@ -420,11 +441,11 @@ fn moment_series(b: f64, terms: &[ExpTerm], t: f64) -> Complex64 {
     let scale: f64 = terms.iter().map(|e| e.amp.norm()).sum();
     let mut g = 1.0 / gamma(b);
     let mut sum = Complex64::new(0.0, 0.0);
-    for n in 0..200 {
+    for n in 0..REFERENCE_MOMENT_SERIES_MAX_TERMS {
         let mu: Complex64 = powers.iter().sum();
         sum += mu * g;
         let bound = powers.iter().map(|v| v.norm()).sum::<f64>() * g;
-        if n > 0 && bound <= 1e-18 * scale {
+        if n > 0 && bound <= REFERENCE_MOMENT_SERIES_REL_TOL * scale {
             break;
         }
         for (v, e) in powers.iter_mut().zip(terms) {
@@ -454,17 +475,25 @@ mod tests {
     fn convolution_forms_agree() {
         let q = Complex64::new(-105.6, 3478.9);
         let p = Complex64::new(0.0, 3455.8);
+        let mut worst = 0.0f64;
         for &t in &[1e-6, 1e-3, 0.05] {
             let direct = ((q * t).exp() - (p * t).exp()) / (q - p);
-            assert!((exp_convolution(q, p, t) - direct).norm() < 1e-12 * direct.norm().max(1e-6));
-            assert!((exp_convolution(p, q, t) - direct).norm() < 1e-12 * direct.norm().max(1e-6));
+            for v in [exp_convolution(q, p, t), exp_convolution(p, q, t)] {
+                worst = worst.max((v - direct).norm() / direct.norm());
+            }
         }
+        // the direct form cancels: |q - p| t ~ 0.02 at t = 1e-6 costs ~eps / 0.02
+        eprintln!("exp_convolution vs the direct form: {worst:.1e}");
+        assert!(worst <= 1.5e-12, "{worst:e}"); // measured 3.2e-13
         let p = Complex64::new(-500.0, 0.0);
+        let mut worst = 0.0f64;
         for &l in &[1.0, 499.9999, 500.0, 500.1, 1e6] {
             let t = 0.01;
             let ept = (p * t).exp();
             let want = exp_convolution(Complex64::new(-l, 0.0), p, t);
-            assert!((cut_mode_convolution(l, p, ept, t) - want).norm() < 1e-13 * want.norm());
+            worst = worst.max((cut_mode_convolution(l, p, ept, t) - want).norm() / want.norm());
         }
+        eprintln!("cut_mode_convolution vs exp_convolution: {worst:.1e}");
+        assert!(worst <= 5e-15, "{worst:e}"); // measured 6.0e-16
     }
 }

@@ -5,22 +5,27 @@ use fractional_isolator::analysis::spectrum::log_grid;
 use fractional_isolator::Params;
 use num_complex::Complex64;
 
-/// splitmix64 + Box–Muller: deterministic Gaussian noise.
-struct Rng(u64);
-impl Rng {
-    fn u(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self) -> f64 {
-        let (a, b) = (self.u(), self.u());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
+mod common;
+use common::Rng;
+
+// Bounds of the noise-free fits (parameters fitted back from exact synthetic spectra),
+// 3-10x the values measured today (`-- --nocapture` prints them). The noisy tests assert
+// the issue's criterion (2 % / 5 %) and consistency with the Cramér–Rao bound instead.
+/// Default bushing, K12 + K11, 200 lines: worst relative parameter error, measured 1.5e-14;
+/// rms residual, measured 1.1e-15.
+const NOISE_FREE_DEFAULT_MAX: (f64, f64) = (1e-13, 1e-14);
+/// Asymmetric bushing: worst relative parameter error with K12 + K11, K12 + K22 and all
+/// three columns; measured 3.5e-13, 9.6e-14, 2.1e-13.
+const NOISE_FREE_ASYMMETRIC_MAX: f64 = 2e-12;
+/// 20 random bushings: worst relative parameter error over all; measured 6.2e-13.
+const NOISE_FREE_RANDOM_MAX: f64 = 5e-12;
+/// Fit from the CSV text: worst relative error; measured 1.7e-14.
+const CSV_ROUND_TRIP_MAX: f64 = 1e-13;
+/// The CLI fit on 60 lines from a CSV file: worst relative error, measured 8.2e-13; rms
+/// residual, measured 1.1e-15.
+const CLI_FIT_MAX: (f64, f64) = (5e-12, 1e-14);
+/// linearised_std vs numpy/mpmath (analysis_fit_cr.json), relative; measured 1.2e-10.
+const LINEARISED_STD_MAX: f64 = 1e-9;
 
 /// "1 % noise" on both measured columns: magnitude x (1 + 0.01 g1), phase x (1 + 0.01 g2),
 /// g Gaussian (std 1).
@@ -61,11 +66,9 @@ fn grid() -> Vec<f64> {
 }
 
 fn check_within(e: &[f64; 7], tight: f64, loose: f64) {
-    for i in 0..3 {
-        assert!(e[i] < tight, "{} off by {:.3e} (> {tight})", Params::NAMES[i], e[i]);
-    }
-    for i in 3..7 {
-        assert!(e[i] < loose, "{} off by {:.3e} (> {loose})", Params::NAMES[i], e[i]);
+    for (i, (v, name)) in e.iter().zip(Params::NAMES).enumerate() {
+        let tol = if i < 3 { tight } else { loose };
+        assert!(*v < tol, "{name} off by {v:.3e} (> {tol})");
     }
 }
 
@@ -77,9 +80,9 @@ fn k12_k11_noise_free_to_near_machine_precision() {
         let e = errors(&r.params, &truth);
         eprintln!("noise-free: {e:?} rms {:.2e}", r.rms_residual);
         for (i, v) in e.iter().enumerate() {
-            assert!(*v < 1e-8, "{} off by {v:e}", Params::NAMES[i]);
+            assert!(*v <= NOISE_FREE_DEFAULT_MAX.0, "{} off by {v:e}", Params::NAMES[i]);
         }
-        assert!(r.rms_residual < 1e-12);
+        assert!(r.rms_residual <= NOISE_FREE_DEFAULT_MAX.1, "{:e}", r.rms_residual);
         assert!(!r.interchangeable_elements);
         assert!(r.undetermined.is_empty(), "{:?}", r.undetermined);
     }
@@ -108,9 +111,9 @@ fn k12_k11_with_one_percent_noise_issue_criterion() {
     let noise = NoiseModel::RelativePhase { floor_rad: 1e-3 };
     let cr = linearised_std(&truth, &f, &cols, noise, 0.01).unwrap();
     eprintln!("{DENSE_LINES} lines, relative-phase noise 1 %: Cramér–Rao rel std {:?}", cr.map(|v| format!("{:.3}%", 100.0 * v)));
-    for i in 0..7 {
+    for (i, (c, name)) in cr.iter().zip(Params::NAMES).enumerate() {
         let tol = if i < 3 { 0.02 } else { 0.05 };
-        assert!(3.0 * cr[i] < tol, "{}: CR std {} leaves no margin", Params::NAMES[i], cr[i]);
+        assert!(3.0 * c < tol, "{name}: CR std {c} leaves no margin");
     }
     let clean = Measurement::synthesize(&truth, &f, &cols).unwrap();
     let mut worst_sigma = 0.0f64;
@@ -181,14 +184,16 @@ fn k12_k11_noise_free_asymmetric_bushing() {
     let e = errors(&r.params, &truth);
     eprintln!("asymmetric noise-free: errors {e:?} rms {:.2e}", r.rms_residual);
     for (i, v) in e.iter().enumerate() {
-        assert!(*v < 1e-10, "{} off by {v:e}", Params::NAMES[i]);
+        assert!(*v <= NOISE_FREE_ASYMMETRIC_MAX, "{} off by {v:e}", Params::NAMES[i]);
     }
     // the same with K22 instead of K11, and with all three columns
     for cols in [vec![Which::K12, Which::K22], vec![Which::K12, Which::K11, Which::K22]] {
         let m = Measurement::synthesize(&truth, &grid(), &cols).unwrap();
         let r = fit(&m, &FitOptions::default()).unwrap();
-        for (i, v) in errors(&r.params, &truth).iter().enumerate() {
-            assert!(*v < 1e-10, "{cols:?}: {} off by {v:e}", Params::NAMES[i]);
+        let e = errors(&r.params, &truth);
+        eprintln!("asymmetric noise-free {cols:?}: worst error {:.2e}", e.iter().cloned().fold(0.0, f64::max));
+        for (i, v) in e.iter().enumerate() {
+            assert!(*v <= NOISE_FREE_ASYMMETRIC_MAX, "{cols:?}: {} off by {v:e}", Params::NAMES[i]);
         }
     }
 }
@@ -199,7 +204,7 @@ fn k12_k11_noise_free_asymmetric_bushing() {
 #[test]
 fn random_bushings_noise_free() {
     let mut rng = Rng(20240604);
-    let lu = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + (hi / lo).ln() * rng.u()).exp();
+    let lu = |rng: &mut Rng, lo: f64, hi: f64| (lo.ln() + (hi / lo).ln() * rng.open_unit()).exp();
     let n = 20;
     let mut ok = 0;
     let mut failures = Vec::new();
@@ -210,21 +215,21 @@ fn random_bushings_noise_free() {
             k2: lu(&mut rng, 5e5, 5e6),
             c1: lu(&mut rng, 1e4, 5e5),
             c2: lu(&mut rng, 1e4, 5e5),
-            alpha1: 0.05 + 0.55 * rng.u(),
-            alpha2: 0.05 + 0.55 * rng.u(),
+            alpha1: 0.05 + 0.55 * rng.open_unit(),
+            alpha2: 0.05 + 0.55 * rng.open_unit(),
         };
         let m = Measurement::synthesize(&truth, &grid(), &[Which::K12, Which::K11]).unwrap();
         let r = fit(&m, &FitOptions::default()).unwrap();
         let e = errors(&r.params, &truth);
         let worst = e.iter().cloned().fold(0.0, f64::max);
         eprintln!("random set {set}: worst rel error {worst:.2e} rms {:.2e} {truth:?}", r.rms_residual);
-        if worst < 1e-8 {
+        if worst <= NOISE_FREE_RANDOM_MAX {
             ok += 1;
         } else {
             failures.push((set, worst, truth));
         }
     }
-    eprintln!("random sets: {ok} of {n} fitted back to 1e-8");
+    eprintln!("random sets: {ok} of {n} fitted back to {NOISE_FREE_RANDOM_MAX:e}");
     assert!(failures.is_empty(), "{failures:?}");
 }
 
@@ -236,9 +241,9 @@ fn csv_round_trip_and_fit_from_csv() {
     assert!(text.starts_with("f_hz,k12_mag,k12_phase_deg,k11_mag,k11_phase_deg\n"));
     let back = parse_csv(&text).unwrap();
     let r = fit(&back, &FitOptions::default()).unwrap();
-    for v in errors(&r.params, &truth) {
-        assert!(v < 1e-8);
-    }
+    let worst = errors(&r.params, &truth).iter().cloned().fold(0.0, f64::max);
+    eprintln!("fit from CSV text: worst error {worst:.2e}");
+    assert!(worst <= CSV_ROUND_TRIP_MAX, "{worst:e}");
 }
 
 #[test]
@@ -318,8 +323,10 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
     let o = Command::new(exe).arg("fit").arg(&csv).arg("--out").arg(&out).output().unwrap();
     assert!(o.status.success(), "stderr: {}", String::from_utf8_lossy(&o.stderr));
     let p: Params = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    for (i, v) in errors(&p, &truth).iter().enumerate() {
-        assert!(*v < 1e-8, "CLI fit: {} off by {v:e}", Params::NAMES[i]);
+    let e = errors(&p, &truth);
+    eprintln!("CLI fit: worst error {:.2e}", e.iter().cloned().fold(0.0, f64::max));
+    for (i, v) in e.iter().enumerate() {
+        assert!(*v <= CLI_FIT_MAX.0, "CLI fit: {} off by {v:e}", Params::NAMES[i]);
     }
     // the parameter file has exactly the FMU parameter names
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
@@ -329,7 +336,8 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
     names.sort();
     assert_eq!(keys, names);
     let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(rep["rms_residual"].as_f64().unwrap() < 1e-12);
+    eprintln!("CLI fit: rms residual {:.2e}", rep["rms_residual"].as_f64().unwrap());
+    assert!(rep["rms_residual"].as_f64().unwrap() <= CLI_FIT_MAX.1);
     // element 1 of this bushing (c1 = 1.5e5 at alpha1 = 0.12 in series with the stiffer
     // k1) is weakly identified: with 60 lines and the assumed 1e-3 data error floor the
     // report flags c1 (and at most alpha1) by its standard error, and names the reason
@@ -370,6 +378,7 @@ fn cli_fit_writes_params_json_and_rejects_bad_input() {
 fn linearised_std_matches_independent_reference() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/analysis_fit_cr.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut worst = 0.0f64;
     for c in v["cases"].as_array().unwrap() {
         let p: Params = serde_json::from_value(c["params"].clone()).unwrap();
         let n = c["lines"].as_u64().unwrap() as usize;
@@ -379,8 +388,10 @@ fn linearised_std_matches_independent_reference() {
             for i in 0..7 {
                 let want = c[key][i].as_f64().unwrap();
                 eprintln!("{} {n} {key} {}: {:.5e} vs {:.5e}", c["case"], Params::NAMES[i], got[i], want);
-                assert!(rel(got[i], want) < 1e-5, "{} {n} {key} {}: {} vs {}", c["case"], Params::NAMES[i], got[i], want);
+                assert!(rel(got[i], want) <= LINEARISED_STD_MAX, "{} {n} {key} {}: {} vs {}", c["case"], Params::NAMES[i], got[i], want);
+                worst = worst.max(rel(got[i], want));
             }
         }
     }
+    eprintln!("linearised_std vs the independent reference: worst rel. difference {worst:.2e}");
 }

@@ -6,6 +6,7 @@
 mod fmi_util;
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
+use fractional_isolator::fmi::types::*;
 use fractional_isolator::fmi::vars::Var;
 use fractional_isolator::reference::{exact_responses, Excitation};
 use fractional_isolator::Params;
@@ -54,12 +55,15 @@ fn order_two_input_derivatives_are_used() {
 #[test]
 fn substeps_are_logged_as_a_warning() {
     let f = Fmu::new();
+    // logging on, every category (the warning is in logStatusWarning)
+    assert_eq!(unsafe { fmi2SetDebugLogging(f.c, fmi2True, 0, std::ptr::null()) }, fmi2OK);
     assert_eq!(f.setup(0.0, Some(0.01)), fmi2OK);
     assert_eq!(f.enter(), fmi2OK);
     assert_eq!(f.set(&[Var::Alpha1, Var::Alpha2], &[0.9, 0.9]), fmi2OK);
     assert_eq!(f.exit(), fmi2OK, "{:?}", f.messages());
     assert!(f.logged(&["mass integration needs internal steps", "per max_step"]), "{:?}", f.messages());
     let g = Fmu::new();
+    assert_eq!(unsafe { fmi2SetDebugLogging(g.c, fmi2True, 0, std::ptr::null()) }, fmi2OK);
     g.init(0.0, Some(0.01));
     assert!(!g.logged(&["mass integration needs internal steps"]), "{:?}", g.messages());
 }

@@ -10,22 +10,28 @@
 //! - no panic escapes (catch_unwind around each call; a panic escaping an `extern "C"`
 //!   function would abort the process, which fails the test run too);
 //! - the status is a valid fmi2Status and the one expected: a call not allowed in the state
-//!   of an independent shadow state machine gives fmi2Error + "Illegal call sequence" and the
-//!   Error state; an allowed call with valid arguments gives its status (OK, or Discard for
+//!   of an independent shadow state machine (the standard's table as copied in
+//!   tests/common, not the code's `Func::allowed_in`) gives fmi2Error + "Illegal call
+//!   sequence" and the Error state; an allowed call with valid arguments gives its status (OK, or Discard for
 //!   the status kinds that do not exist) and its state transition; an allowed call with a bad
 //!   argument gives fmi2Error and leaves the state unchanged; every fmi2Error on a live
 //!   instance logs an error message naming the function;
 //! - the instance state equals the shadow state after every call;
+//! - payloads edited with a recomputed CRC are decoded, set into instances and stepped (the
+//!   run counts them and fails if a run of >= 300 cases has none); such a state may be
+//!   refused by fmi2SetFMUstate or fmi2DoStep (fmi2Error, state unchanged), nothing else;
 //! - no caught panic was reported by the FMU (message "caught panic");
 //! - fmi2FreeInstance always frees: at the end of every case every instance and FMU state is
 //!   freed and the bytes allocated on the test thread are back to where they were (a counting
 //!   global allocator), so nothing leaked and nothing was left unfreed.
 //!
-//! `FUZZ_CASES` (default 20000, about 10 s at opt-level 3), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
+//! `FUZZ_CASES` (default 20000, about 14 s at opt-level 3 on the 2-core CI machine), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
 //! calls per case, default 150). A failure prints the seed of the case, which reproduces it
 //! with `FUZZ_SEED=<seed> FUZZ_CASES=1`.
 
+mod common;
 mod fmi_util;
+use common::{fmi2_allowed, Rng};
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::instance::Instance;
@@ -84,35 +90,6 @@ unsafe impl GlobalAlloc for Counting {
 }
 #[global_allocator]
 static ALLOC: Counting = Counting;
-
-// ---------------------------------------------------------------------------------------
-// random numbers (splitmix64)
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn pick<T: Copy>(&mut self, v: &[T]) -> T {
-        v[self.below(v.len())]
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-}
 
 const SPECIALS: [f64; 12] = [
     f64::NAN,
@@ -180,6 +157,8 @@ struct Slot {
     shadow: State,
     /// parameters / experiment set to values that may fail fmi2ExitInitializationMode
     dirty: bool,
+    /// runs on a state restored from edited (and re-checksummed) bytes
+    mutated: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -187,12 +166,15 @@ struct Snap {
     s: fmi2FMUstate,
     state: State,
     dirty: bool,
+    /// decoded from edited bytes (or taken from an instance running such a state)
+    mutated: bool,
 }
 
 struct Blob {
     bytes: Vec<u8>,
     state: State,
     dirty: bool,
+    mutated: bool,
 }
 
 fn actual_state(c: fmi2Component) -> State {
@@ -212,14 +194,17 @@ struct Stats {
     illegal: u64,
     instances: u64,
     steps_ok: u64,
-    internal_errors: u64,
-    /// steps refused by the stepper before any change (argument errors)
-    refused_steps: u64,
+    /// valid steps refused before any change, by reason: past the design horizon, a step
+    /// too small to advance the time, inputs ramped so far that the forces would overflow
+    refused_steps: [u64; 3],
+    /// steps on an instance running an edited state that the FMU refused (state unchanged)
+    refused_mutated_steps: u64,
     deserialized_mutated_ok: u64,
     deserialize_rejected: u64,
-    /// solver errors by kind: past the design horizon, a step too small to advance the
-    /// time, a non-finite input (no heap: the leak check counts every byte)
-    internal_kinds: [u64; 3],
+    /// fmi2SetFMUstate of an edited state: accepted, refused with fmi2Error
+    set_mutated: [u64; 2],
+    /// successful DoSteps of an instance running an edited state
+    steps_mutated: u64,
 }
 
 /// What the caller knows about a call that is allowed in the shadow state.
@@ -231,9 +216,19 @@ enum Expect {
     ArgError,
     /// not known in advance: `Ok(..)` or an argument error
     Either(fmi2Status, State),
-    /// valid arguments, but the solver may fail (fmi2Error + Error state)
-    OkOrInternal(fmi2Status, State),
+    /// a valid step: this status and state, or refused before anything changes (fmi2Error,
+    /// state unchanged) past the design horizon, when the step is too small to advance the
+    /// time or when the inputs would ramp so far over it that the forces overflow; on an
+    /// edited state, any refusal that leaves the state unchanged
+    Step(fmi2Status, State),
 }
+
+/// More internal steps per max_step than this (~1 s of work per 1e-5 s step at 100 ns per
+/// internal step) make a run impractical: the FMU should refuse such parameters.
+const MAX_PRACTICAL_SUBSTEPS: u64 = 10_000_000;
+
+/// Why the FMU refuses a step with valid arguments: the messages of the three cases.
+const STEP_REFUSALS: [&str; 3] = ["design horizon", "must be finite and > 0", "the forces would overflow"];
 
 struct Ctx {
     r: Rng,
@@ -266,6 +261,9 @@ impl Ctx {
         }
         let nlog = self.slots[k].log.lock().unwrap().len();
         self.trace.push(format!("[{k}] {} in {pre}: {desc}", func.name()));
+        if std::env::var_os("FUZZ_TRACE").is_some() {
+            eprintln!("{}", self.trace.last().unwrap());
+        }
         let st = match catch_unwind(AssertUnwindSafe(call)) {
             Ok(s) => s,
             Err(_) => self.fail(format!("panic escaped from {}", func.name())),
@@ -291,7 +289,7 @@ impl Ctx {
                 self.fail(format!("fmi2Error from {name} without an error message naming it: {new_msgs:?}"));
             }
         }
-        if !func.allowed_in(pre) {
+        if !fmi2_allowed(func.name(), pre) {
             self.stats.illegal += 1;
             if st != fmi2Status::fmi2Error || post != State::Error {
                 self.fail(format!("{} not allowed in {pre} gave {st:?}, state {post}", func.name()));
@@ -325,29 +323,16 @@ impl Ctx {
                     self.fail(format!("{} gave {st:?}, expected {s:?} or fmi2Error", func.name()))
                 }
             }
-            Expect::OkOrInternal(s, n) => {
+            Expect::Step(s, n) => {
+                let reason = STEP_REFUSALS.iter().position(|r| new_msgs.iter().any(|m| m.2.contains(r)));
                 if st == s {
                     n
-                } else if st == fmi2Status::fmi2Error
-                    && post == pre
-                    && new_msgs.iter().any(|m| ["design horizon", "must be finite and > 0"].iter().any(|k| m.2.contains(k)))
-                {
-                    // a step the stepper refuses before anything changes: an argument error
-                    self.stats.refused_steps += 1;
+                } else if st == fmi2Status::fmi2Error && post == pre && reason.is_some() {
+                    self.stats.refused_steps[reason.unwrap()] += 1;
                     pre
-                } else if st == fmi2Status::fmi2Error && post == State::Error {
-                    self.stats.internal_errors += 1;
-                    if let Some(m) = new_msgs.iter().find(|m| m.2.contains("the solver failed")) {
-                        let kind = ["design horizon", "must be finite and > 0", "input"].iter().position(|k| m.2.contains(k));
-                        match kind {
-                            Some(i) => self.stats.internal_kinds[i] += 1,
-                            None => self.fail(format!("unexpected solver error: {}", m.2)),
-                        }
-                    }
-                    if !new_msgs.iter().any(|m| m.2.contains("the solver failed")) {
-                        self.fail(format!("{} entered Error without a solver message: {new_msgs:?}", func.name()));
-                    }
-                    State::Error
+                } else if st == fmi2Status::fmi2Error && post == pre && self.slots[k].mutated {
+                    self.stats.refused_mutated_steps += 1;
+                    pre
                 } else {
                     self.fail(format!("{} with valid arguments gave {st:?} (state {post}): {new_msgs:?}", func.name()))
                 }
@@ -420,7 +405,7 @@ impl Ctx {
             self.fail("fmi2Instantiate accepted invalid arguments".into());
         }
         self.stats.instances += 1;
-        self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false });
+        self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false, mutated: false });
         if actual_state(c) != State::Instantiated {
             self.fail("new instance not in Instantiated".into());
         }
@@ -477,9 +462,10 @@ impl Ctx {
             match shadow {
                 State::Instantiated => self.r.pick(&[2, 3, 10, 3]),
                 State::InitializationMode => self.r.pick(&[4, 10, 10, 4]),
-                State::StepComplete => self.r.pick(&[6, 6, 6, 6, 6, 6, 10, 11, 14, 15, 16, 7, 9, 17]),
-                State::Terminated => self.r.pick(&[8, 9, 15, 1]),
-                _ => self.r.pick(&[8, 17, 9, 1]),
+                // 9, 16, 20, 17: get, serialize, deserialize (exact or edited bytes), set states
+                State::StepComplete => self.r.pick(&[6, 6, 6, 6, 6, 6, 10, 11, 14, 15, 16, 7, 9, 17, 20]),
+                State::Terminated => self.r.pick(&[8, 9, 15, 1, 16, 20]),
+                _ => self.r.pick(&[8, 17, 9, 1, 20]),
             }
         } else {
             self.r.below(30)
@@ -545,6 +531,7 @@ impl Ctx {
                 self.exec(k, Func::Reset, Expect::Ok(fmi2Status::fmi2OK, State::Instantiated), String::new(), || unsafe { fmi2Reset(c) });
                 if self.slots[k].shadow == State::Instantiated {
                     self.slots[k].dirty = false;
+                    self.slots[k].mutated = false;
                 }
             }
             9 => self.get_fmu_state(k),
@@ -652,9 +639,23 @@ impl Ctx {
 
     fn do_step(&mut self, k: usize) {
         let c = self.slots[k].c;
-        let shadow = self.slots[k].shadow;
         let m = model_of(c);
         let (time, stop) = (m.time, m.stop_time);
+        // An instance whose parameters need so many internal steps per max_step that one
+        // communication step would run for minutes is a defect of the FMU (it should have
+        // refused them at fmi2ExitInitializationMode): fail with the reason instead of hanging.
+        if self.slots[k].shadow == State::StepComplete {
+            let settings = fractional_isolator::stepper::Settings { max_step: m.max_step, ..Default::default() };
+            let q = settings.substeps(&m.params);
+            if q > MAX_PRACTICAL_SUBSTEPS {
+                self.fail(format!(
+                    "accepted parameters {:?} with max_step {:e} need {q} internal steps per max_step: a step of 1e-5 s would take ~{:.0} s",
+                    m.params,
+                    m.max_step,
+                    q as f64 * 1e-5 / m.max_step * 1e-7
+                ));
+            }
+        }
         let r = &mut self.r;
         let t = if r.chance(0.88) {
             time + if r.chance(0.2) { r.range(-0.4, 0.4) * 1e-9 * time.abs().max(1.0) } else { 0.0 }
@@ -672,16 +673,18 @@ impl Ctx {
         let valid = t_ok && h_ok && stop_ok;
         // a tiny but valid step (5e-324) is fine; huge valid steps without a stop time are
         // refused by the design horizon (internal error) rather than run for hours
-        let e = if valid { Expect::OkOrInternal(fmi2Status::fmi2OK, State::StepComplete) } else { Expect::ArgError };
+        let e = if valid { Expect::Step(fmi2Status::fmi2OK, State::StepComplete) } else { Expect::ArgError };
         let st = self.exec(k, Func::DoStep, e, format!("t {t:e} (time {time:e}) h {h:e} stop {stop:?}"), || unsafe { fmi2DoStep(c, t, h, fmi2True) });
         if st == fmi2Status::fmi2OK {
             self.stats.steps_ok += 1;
+            if self.slots[k].mutated {
+                self.stats.steps_mutated += 1;
+            }
             let t_new = model_of(c).time;
-            if !((t_new - (time + h)).abs() <= time_tol(time + h)) {
+            if (t_new - (time + h)).abs() > time_tol(time + h) || t_new.is_nan() {
                 self.fail(format!("time after a step of {h:e} from {time:e} is {t_new:e}"));
             }
         }
-        let _ = shadow;
     }
 
     fn set_real(&mut self, k: usize) {
@@ -709,7 +712,9 @@ impl Ctx {
                                     valid = false
                                 }
                             }
-                            Causality::Input => {}
+                            // an initial displacement near the overflow limit may be refused at
+                            // fmi2ExitInitializationMode (Isolator::input_limit)
+                            Causality::Input => sets_param |= settable_state && x.abs() > 1e200,
                         }
                         if !x.is_finite() {
                             valid = false
@@ -789,7 +794,7 @@ impl Ctx {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
         let n = self.r.pick(&[0, 1, 1, 2, 2, 3]);
-        let (vrs, refs_ok) = self.vr_array(n, true);
+        let (vrs, _) = self.vr_array(n, true);
         let vrs = vrs.map(|v| v.into_iter().map(|x| if self.r.chance(0.7) { self.r.pick(&[1u32, 2]) } else { x }).collect::<Vec<_>>());
         let orders: Vec<i32> = (0..n).map(|_| if self.r.chance(0.9) { 1 } else { self.r.pick(&[0, 2, 3, -1, i32::MAX]) }).collect();
         let vals: Vec<f64> = (0..n).map(|_| if self.r.chance(0.9) { self.r.range(-1.0, 1.0) } else { self.r.pick(&SPECIALS) }).collect();
@@ -800,7 +805,6 @@ impl Ctx {
                 valid &= (vr == 1 || vr == 2) && (o == 1 || o == 2) && x.is_finite();
             }
         }
-        let _ = refs_ok;
         let e = if valid { Expect::Ok(fmi2Status::fmi2OK, shadow) } else { Expect::ArgError };
         let vp = vrs.as_ref().map_or(null(), |v| v.as_ptr());
         let op = if orders_null { null() } else { orders.as_ptr() };
@@ -852,7 +856,7 @@ impl Ctx {
     fn get_fmu_state(&mut self, k: usize) {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
-        let dirty = self.slots[k].dirty;
+        let (dirty, mutated) = (self.slots[k].dirty, self.slots[k].mutated);
         let mode = self.r.below(10);
         if mode == 0 {
             self.exec(k, Func::GetFMUstate, Expect::ArgError, "NULL".into(), || unsafe { fmi2GetFMUstate(c, null_mut()) });
@@ -867,6 +871,7 @@ impl Ctx {
                 }
                 self.snaps[j].state = shadow;
                 self.snaps[j].dirty = dirty;
+                self.snaps[j].mutated = mutated;
             }
         } else if self.snaps.len() < 6 {
             let mut s = null_mut();
@@ -875,7 +880,7 @@ impl Ctx {
                 if s.is_null() {
                     self.fail("GetFMUstate OK with NULL".into());
                 }
-                self.snaps.push(Snap { s, state: shadow, dirty });
+                self.snaps.push(Snap { s, state: shadow, dirty, mutated });
             } else if !s.is_null() {
                 self.fail("GetFMUstate failed but returned a state".into());
             }
@@ -887,11 +892,16 @@ impl Ctx {
         match self.pick_snap() {
             Some(j) if self.r.chance(0.92) => {
                 let sn = self.snaps[j];
-                let st = self.exec(k, Func::SetFMUstate, Expect::Ok(fmi2Status::fmi2OK, sn.state), format!("snap {j} ({})", sn.state), || unsafe {
-                    fmi2SetFMUstate(c, sn.s)
-                });
+                // an edited state may be refused (fmi2Error, instance unchanged)
+                let e = if sn.mutated { Expect::Either(fmi2Status::fmi2OK, sn.state) } else { Expect::Ok(fmi2Status::fmi2OK, sn.state) };
+                let allowed = func_allowed(Func::SetFMUstate, self.slots[k].shadow);
+                let st = self.exec(k, Func::SetFMUstate, e, format!("snap {j} ({}) mutated {}", sn.state, sn.mutated), || unsafe { fmi2SetFMUstate(c, sn.s) });
+                if sn.mutated && allowed {
+                    self.stats.set_mutated[(st != fmi2Status::fmi2OK) as usize] += 1;
+                }
                 if st == fmi2Status::fmi2OK {
                     self.slots[k].dirty = sn.dirty;
+                    self.slots[k].mutated = sn.mutated;
                 }
             }
             _ => {
@@ -947,7 +957,7 @@ impl Ctx {
         let sn = self.snaps[j];
         // the exact size (through an uncounted, allowed-in-any-live-state call)
         let mut n = 0usize;
-        if !Func::SerializedFMUstateSize.allowed_in(shadow) {
+        if !func_allowed(Func::SerializedFMUstateSize, shadow) {
             let mut buf = vec![0 as fmi2Byte; 64];
             self.exec(k, Func::SerializeFMUstate, Expect::ArgError, "not allowed".into(), || unsafe { fmi2SerializeFMUstate(c, sn.s, buf.as_mut_ptr(), 64) });
             return;
@@ -970,7 +980,7 @@ impl Ctx {
             if buf[n..].iter().any(|&b| b as u8 != 0x5A) {
                 self.fail("SerializeFMUstate wrote past the state's size".into());
             }
-            self.blobs.push(Blob { bytes, state: sn.state, dirty: sn.dirty });
+            self.blobs.push(Blob { bytes, state: sn.state, dirty: sn.dirty, mutated: sn.mutated });
         }
     }
 
@@ -978,7 +988,7 @@ impl Ctx {
         let c = self.slots[k].c;
         let shadow = self.slots[k].shadow;
         // the bytes
-        let (bytes, exact, origin): (Vec<u8>, bool, Option<(State, bool)>) = if self.blobs.is_empty() || self.r.chance(0.1) {
+        let (bytes, exact, origin): (Vec<u8>, bool, Option<(State, bool, bool)>) = if self.blobs.is_empty() || self.r.chance(0.1) {
             let n = self.r.below(3 * HEADER + 200);
             let mut b: Vec<u8> = (0..n).map(|_| self.r.next() as u8).collect();
             if b.len() >= 8 && self.r.chance(0.5) {
@@ -988,9 +998,9 @@ impl Ctx {
         } else {
             let j = self.r.below(self.blobs.len());
             let mut b = self.blobs[j].bytes.clone();
-            let origin = Some((self.blobs[j].state, self.blobs[j].dirty));
+            let origin = Some((self.blobs[j].state, self.blobs[j].dirty, self.blobs[j].mutated));
             match self.r.below(9) {
-                0 | 1 | 2 => (b, true, origin),
+                0..=2 => (b, true, origin),
                 3 => {
                     let n = self.r.below(b.len());
                     b.truncate(n);
@@ -1054,16 +1064,16 @@ impl Ctx {
             return;
         }
         let decoded = unsafe { &*(s as *const Snapshot) }.model.state;
-        let (state, dirty) = match origin {
-            Some((st0, d)) if exact => {
+        let (state, dirty, mutated) = match origin {
+            Some((st0, d, mutated)) if exact => {
                 if st0 != decoded {
                     self.fail(format!("deserialized state {decoded} differs from the serialized {st0}"));
                 }
-                (st0, d)
+                (st0, d, mutated)
             }
             _ => {
                 self.stats.deserialized_mutated_ok += 1;
-                (decoded, true)
+                (decoded, true, true)
             }
         };
         match reuse {
@@ -1073,12 +1083,13 @@ impl Ctx {
                 }
                 self.snaps[j].state = state;
                 self.snaps[j].dirty = dirty;
+                self.snaps[j].mutated = mutated;
             }
             None => {
                 if s.is_null() {
                     self.fail("DeSerializeFMUstate OK with NULL".into());
                 }
-                self.snaps.push(Snap { s, state, dirty });
+                self.snaps.push(Snap { s, state, dirty, mutated });
             }
         }
     }
@@ -1108,14 +1119,14 @@ impl Ctx {
     /// Frees every FMU state (through a live instance; one is made if needed) and instance.
     fn teardown(&mut self) {
         if !self.snaps.is_empty() {
-            if !self.slots.iter().any(|s| Func::FreeFMUstate.allowed_in(s.shadow)) {
+            if !self.slots.iter().any(|s| func_allowed(Func::FreeFMUstate, s.shadow)) {
                 let log: Box<Log> = Box::default();
                 let cb = callbacks(&*log as *const Log as *mut c_void);
                 let c = unsafe { fmi2Instantiate(c"cleanup".as_ptr(), fmi2CoSimulation, CString::new(GUID).unwrap().as_ptr(), null(), &cb, 0, 0) };
                 assert!(!c.is_null());
-                self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false });
+                self.slots.push(Slot { c, log, shadow: State::Instantiated, dirty: false, mutated: false });
             }
-            let k = self.slots.iter().position(|s| Func::FreeFMUstate.allowed_in(s.shadow)).unwrap();
+            let k = self.slots.iter().position(|s| func_allowed(Func::FreeFMUstate, s.shadow)).unwrap();
             while let Some(sn) = self.snaps.pop() {
                 let mut s = sn.s;
                 let c = self.slots[k].c;
@@ -1130,8 +1141,9 @@ impl Ctx {
     }
 }
 
+/// Whether the standard's table (the test's own copy) allows `f` in `s`.
 fn func_allowed(f: Func, s: State) -> bool {
-    f.allowed_in(s)
+    fmi2_allowed(f.name(), s)
 }
 
 fn env_u64(name: &str, default: u64) -> u64 {
@@ -1168,12 +1180,15 @@ impl Stats {
         self.illegal += s.illegal;
         self.instances += s.instances;
         self.steps_ok += s.steps_ok;
-        self.internal_errors += s.internal_errors;
-        self.refused_steps += s.refused_steps;
+        self.refused_mutated_steps += s.refused_mutated_steps;
         self.deserialized_mutated_ok += s.deserialized_mutated_ok;
         self.deserialize_rejected += s.deserialize_rejected;
+        self.steps_mutated += s.steps_mutated;
         for i in 0..3 {
-            self.internal_kinds[i] += s.internal_kinds[i];
+            self.refused_steps[i] += s.refused_steps[i];
+        }
+        for i in 0..2 {
+            self.set_mutated[i] += s.set_mutated[i];
         }
     }
 }
@@ -1204,13 +1219,22 @@ fn random_call_sequences_through_the_c_api() {
     }
     let s = &stats;
     eprintln!(
-        "fuzz: {} cases, {} calls ({} OK, {} Error of which {} illegal-call-sequence, {} Discard), {} instances, {} successful DoSteps, {} steps refused as argument errors, {} solver errors, {} deserializations rejected, {} mutated states decoded; no escaped or caught panic, no leak; {:.1} s (seed {:#x}, slowest case {:.2} s seed {:#x})",
-        s.cases, s.calls, s.ok, s.errors, s.illegal, s.discards, s.instances, s.steps_ok, s.refused_steps, s.internal_errors, s.deserialize_rejected, s.deserialized_mutated_ok,
+        "fuzz: {} cases, {} calls ({} OK, {} Error of which {} illegal-call-sequence, {} Discard), {} instances, {} successful DoSteps, {} deserializations rejected; no escaped or caught panic, no leak; {:.1} s (seed {:#x}, slowest case {:.2} s seed {:#x})",
+        s.cases, s.calls, s.ok, s.errors, s.illegal, s.discards, s.instances, s.steps_ok, s.deserialize_rejected,
         t0.elapsed().as_secs_f64(), seed0, slowest.0, slowest.1
     );
     eprintln!(
-        "  solver errors (Error state): {} past the design horizon, {} steps too small to advance the time, {} non-finite inputs",
-        s.internal_kinds[0], s.internal_kinds[1], s.internal_kinds[2]
+        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time, {} with overflowing forces",
+        s.refused_steps[0], s.refused_steps[1], s.refused_steps[2]
+    );
+    eprintln!(
+        "  edited payloads with a recomputed CRC: {} decoded, {} set into an instance ({} refused), {} DoSteps on them ({} refused)",
+        s.deserialized_mutated_ok, s.set_mutated[0], s.set_mutated[1], s.steps_mutated, s.refused_mutated_steps
     );
     assert!(s.steps_ok > 0 && s.illegal > 0 && s.instances > 0);
+    // the edited states reach the decoder's success path and are run (300 cases: 105
+    // decoded, 68 set, 130 steps; a rerun of one case may see none)
+    if cases >= 300 {
+        assert!(s.deserialized_mutated_ok > 0 && s.set_mutated[0] + s.set_mutated[1] > 0 && s.steps_mutated + s.refused_mutated_steps > 0, "edited states not exercised");
+    }
 }

@@ -816,19 +816,21 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     if !(st.t >= node - tol && st.t <= node + st.h + tol) {
         return Err(bad_state("state.t", st.t, "a time between the last committed grid node and the next one"));
     }
-    let mut scalars = vec![st.f_first];
-    scalars.extend(st.start_line);
-    scalars.extend(st.start_shape.iter().flatten());
-    scalars.extend(st.x_now);
-    scalars.extend(st.u0);
-    scalars.extend(st.y);
-    scalars.extend(st.f);
-    for o in &st.outs {
-        scalars.extend(out(o));
-    }
-    scalars.extend(out(&st.cur));
-    if !finite(&scalars) {
-        return Err(bad_state("state", f64::NAN, "finite values in every field"));
+    let outs: Vec<f64> = st.outs.iter().chain([&st.cur]).flat_map(out).collect();
+    let shape: Vec<f64> = st.start_shape.iter().flatten().copied().collect();
+    for (name, v) in [
+        ("state.f_first", &[st.f_first][..]),
+        ("state.start_line", &st.start_line[..]),
+        ("state.start_shape", &shape[..]),
+        ("state.x_now", &st.x_now[..]),
+        ("state.u0", &st.u0[..]),
+        ("state.y", &st.y[..]),
+        ("state.f", &st.f[..]),
+        ("state.outs", &outs[..]),
+    ] {
+        if !finite(v) {
+            return Err(bad_state(name, v.iter().copied().find(|x| !(x.is_finite() && x.abs() <= 1e300)).unwrap_or(f64::NAN), "finite values"));
+        }
     }
     if let Some(l) = &st.pending {
         if !finite(&level(l)) {
@@ -977,13 +979,21 @@ impl Isolator {
             kinks_until: 0,
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
-        Ok(Isolator {
+        let iso = Isolator {
             st,
             kernel,
             steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             resp_kind: RespKind::None,
-        })
+        };
+        // the same bound as every step's inputs: the initial forces stay far from overflow
+        let lim = iso.input_limit();
+        for (name, v) in [("x1", x1), ("x2", x2)] {
+            if !(v.abs() <= lim) {
+                return Err(Error::Input { name, value: v, allowed: "an initial displacement below the input limit (beyond, the forces would overflow)" });
+            }
+        }
+        Ok(iso)
     }
 
     /// The largest input displacement [m] (value plus its continuation over a step) the
