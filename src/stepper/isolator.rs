@@ -371,6 +371,7 @@ impl ElementMemory {
     }
 
     /// `sum_{j>=1} omega_j v_{n-j}` for the level n = (committed levels) + 1.
+    #[inline]
     fn history(&self, k: &ElementKernel, memory: Memory) -> f64 {
         match memory {
             Memory::Compressed => {
@@ -1168,6 +1169,7 @@ impl Isolator {
     }
 
     /// Solves grid level n+1 with the inputs `x` at its time (does not change the state).
+    #[inline]
     fn solve(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
         let memory = st.settings.memory;
@@ -1303,6 +1305,7 @@ impl Isolator {
     ///
     /// Everything is linear in `(x, c)` without a constant term, which `interval_response`
     /// uses to get the levels' change for an input change from the same function.
+    #[inline]
     fn solve_level(&self, level: u64, x: [f64; 2], c: &LevelContext) -> Level {
         let st = &self.st;
         let p = &st.params;
