@@ -110,3 +110,21 @@ fn shared_tables_do_not_outlive_their_instances() {
     drop(b);
     assert!(!fractional_isolator::stepper::cached_kernels().contains(&0.4321));
 }
+
+/// The smallest valid order (alpha = 5e-324, the smallest positive double, which the FMU
+/// declares as its min) runs finite: the far-history tail, which underflows there, is inert
+/// (found by the fuzzer: it was 0/0).
+#[test]
+fn the_smallest_order_runs_finite() {
+    let p = Params { alpha1: 5e-324, c1: 0.0, ..Params::default() };
+    let s = Settings { max_step: 1.786286122040533e-5, ..Settings::default() };
+    let mut iso = Isolator::new(&p, &s, 0.0, -3.7e-4, 0.0).unwrap();
+    let mut t = 0.0;
+    for h in [7.3e-7, 3.87e-5, 3.7e-6, 1.687e-4, 2.5e-4, 9.57e-6] {
+        t += h;
+        let o = iso.step_to(t, &Input { x: [-3.7e-4, 0.0], ..Input::default() }).unwrap();
+        assert!(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite(), "t = {t}: {o:?}");
+        // held input at equilibrium: nothing moves
+        assert!((o.f1 + o.f2).abs() <= 1e-9 * o.f1.abs(), "{o:?}");
+    }
+}

@@ -59,7 +59,13 @@ pub fn far_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode>
     let xm = (s_hi - m_last as f64 * eta).exp();
     let t0 = eta * g0 * xm.powf(1.0 + a) / ((1.0 + a) * eta).exp_m1();
     let t1 = eta * g0 * xm.powf(2.0 + a) / ((2.0 + a) * eta).exp_m1();
-    modes.push(Mode { x: t1 / t0, c: t0 });
+    // for orders so small that the tail underflows (a = 5e-324: t0 = t1 = 0) the tail mode is
+    // inert instead of 0/0
+    if t0 != 0.0 && (t1 / t0).is_finite() && t1 / t0 > 0.0 {
+        modes.push(Mode { x: t1 / t0, c: t0 });
+    } else {
+        modes.push(Mode { x: xm, c: 0.0 });
+    }
     modes
 }
 
