@@ -41,8 +41,10 @@ def test_fmpy_simulate_lags_and_fmpy_simulate_script_does_not(fmu_path, tmp_path
     ok = _errors(c, tmp_path / "ok.csv")
     print(f"\nstep-like, output interval {h:g}: fmpy simulate {lag:.3e}, scripts/fmpy-simulate {ok:.3e}")
     # measured (the README's figures, max error at the 30 reference times): fmpy simulate
-    # 1.1e-2 and 7.8e-2, the script 2.9e-8 and 5.8e-4 (at 1e-4 the straight line between
+    # with the FMU's default input_extrapolation = 1 (the inputs continued along the line
+    # through the last two samples; 1.1e-2 and 7.8e-2 when they are held, input_extrapolation
+    # = 0) 6.3e-5 and 7.3e-3, the script 2.9e-8 and 5.8e-4 (at 1e-4 the straight line between
     # samples 0.1 ms apart misses the curvature of the 2 ms exponential)
-    want_lag, want_ok = {1e-5: (1.1e-2, 2.9e-8), 1e-4: (7.8e-2, 5.8e-4)}[h]
+    want_lag, want_ok = {1e-5: (6.3e-5, 2.9e-8), 1e-4: (7.3e-3, 5.8e-4)}[h]
     assert want_lag / 3 < lag < 3 * want_lag
     assert ok < 3 * want_ok

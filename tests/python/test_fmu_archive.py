@@ -195,6 +195,6 @@ def test_documentation_in_the_fmu_says_what_a_user_must_know(built):
     with zipfile.ZipFile(built[0]) as z:
         html = " ".join(z.read("documentation/index.html").decode().split())
     for fact in ("max_step", "parameter horizon = 1e-2 s", "set horizon &gt;= 1.010e-2 s", "raise parameter max_step",
-                 "fmi2SetRealInputDerivatives", "held over each step", "fmpy simulate --input-file", "set_input_derivatives=True",
+                 "fmi2SetRealInputDerivatives", "input_extrapolation", "fmpy simulate --input-file", "set_input_derivatives=True",
                  "glibc 2.17", "LICENSE.txt", "beyond FMI 2.0", "1061.5 N"):
         assert fact in html, fact
