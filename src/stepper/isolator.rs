@@ -388,7 +388,7 @@ impl ElementMemory {
         }
         match memory {
             Memory::Compressed => {
-                let head = (self.head + RECENT - 1) % RECENT;
+                let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
                 let dropped = self.ring[head]; // v_{n-L}
                 self.ring[head] = v;
                 self.ring[head + RECENT] = v;
@@ -1591,7 +1591,9 @@ impl Isolator {
                 match memory {
                     Memory::Compressed => {
                         if n - lv < RECENT as u64 {
-                            let r = (mem.head + (n - lv) as usize) % RECENT;
+                            // head + age < 2 RECENT: a subtraction, not a division
+                            let r = mem.head + (n - lv) as usize;
+                            let r = if r >= RECENT { r - RECENT } else { r };
                             mem.ring[r] += d;
                             mem.ring[r + RECENT] += d;
                         }
