@@ -7,6 +7,9 @@
 use fractional_isolator::reference::{accuracy_cases, exact_responses, Case};
 use fractional_isolator::stepper::{Input, Isolator, Settings};
 
+mod common;
+use common::Rng;
+
 /// Input samples a master sends at time `t`: value, first and (optionally) second derivative.
 fn sample(case: &Case, t: f64, order: usize) -> Input {
     let (x1, x2) = (&case.x1, &case.x2);
@@ -48,15 +51,6 @@ fn regular(t0: f64, t_end: f64, h: f64) -> Vec<f64> {
     (0..=n).map(|i| t0 + i as f64 * h).collect()
 }
 
-/// Deterministic pseudo-random numbers in [0, 1).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Point 1: the grid does not depend on the rounding of the points. Each pattern must give
 /// the error of the regular run within 2x and exactly its number of internal steps.
 #[test]
@@ -78,10 +72,10 @@ fn rounded_points_keep_the_regular_grid_and_accuracy() {
             acc.push(t);
         }
         patterns.push(("t += h accumulated", acc));
-        let mut rng = Lcg(7);
+        let mut rng = Rng(7);
         patterns.push((
             "jitter 1e-13 relative",
-            reg.iter().enumerate().map(|(i, t)| if i == 0 { *t } else { t * (1.0 + 1e-13 * (2.0 * rng.next() - 1.0)) }).collect(),
+            reg.iter().enumerate().map(|(i, t)| if i == 0 { *t } else { t * (1.0 + 1e-13 * (2.0 * rng.unit() - 1.0)) }).collect(),
         ));
         patterns.push(("start time 1000 s, t0 + n h", regular(1000.0, case.t_end, h)));
         let mut acc = vec![1000.0];
