@@ -137,9 +137,10 @@ fn input_index(v: Var) -> Option<usize> {
 impl Model {
     /// Static equilibrium with the current inputs (before the isolator exists).
     fn equilibrium(&self) -> Outputs {
-        let p = &self.params;
-        let y = p.equilibrium_y(self.x[0], self.x[1]);
-        Outputs { f1: p.k1 * (y - self.x[0]), f2: p.k2 * (y - self.x[1]), y }
+        // the same formula as the isolator's initial state (Params::equilibrium): no jump at
+        // fmi2ExitInitializationMode
+        let [f1, f2, y] = self.params.equilibrium(self.x[0], self.x[1]);
+        Outputs { f1, f2, y }
     }
 
     /// The outputs at the current time with the current inputs (direct feedthrough of inputs

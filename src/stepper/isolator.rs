@@ -948,9 +948,9 @@ impl Isolator {
         check_finite("x1", x1)?;
         check_finite("x2", x2)?;
         let kernel = Arc::new(build_kernel(p, s));
-        let y0 = p.equilibrium_y(x1, x2);
-        let f1 = p.k1 * (y0 - x1);
-        let rest = Outputs { f1, f2: -f1, y: y0 };
+        // the static equilibrium, written once (Params::equilibrium)
+        let [f1, f2, y0] = p.equilibrium(x1, x2);
+        let rest = Outputs { f1, f2, y: y0 };
         let nm = kernel.el[0].far_c.len();
         let nm2 = kernel.el[1].far_c.len();
         let st = IsolatorState {
