@@ -10,34 +10,11 @@ use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::state::{Func, State};
 use fractional_isolator::fmi::types::*;
 use fractional_isolator::fmi::vars::Var;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-// counting allocator: bytes live on the current thread, to see whether fmi2FreeInstance
-// (which returns nothing) really freed the instance
-struct Counting;
-thread_local! {
-    static LIVE: Cell<i64> = const { Cell::new(0) };
-}
-fn add_live(d: i64) {
-    let _ = LIVE.try_with(|c| c.set(c.get() + d));
-}
-fn live() -> i64 {
-    LIVE.with(|c| c.get())
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc(l);
-        if !p.is_null() {
-            add_live(l.size() as i64);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l);
-        add_live(-(l.size() as i64));
-    }
-}
+// counting allocator (bytes live on the current thread): tests/common/live_bytes.rs
+#[path = "common/live_bytes.rs"]
+mod live_bytes;
+use live_bytes::{live, Counting};
 #[global_allocator]
 static ALLOC: Counting = Counting;
 

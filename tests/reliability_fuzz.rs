@@ -41,53 +41,15 @@ use fractional_isolator::fmi::state::{Func, State};
 use fractional_isolator::fmi::types::*;
 use fractional_isolator::fmi::vars::{self, BaseType, Causality, GUID, LOG_CATEGORIES};
 use libc::c_void;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::ffi::{CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr::{null, null_mut};
 use std::time::Instant;
 
-// ---------------------------------------------------------------------------------------
-// counting allocator: live bytes allocated by the current thread
-
-struct Counting;
-thread_local! {
-    static LIVE: Cell<i64> = const { Cell::new(0) };
-}
-fn add_live(d: i64) {
-    let _ = LIVE.try_with(|c| c.set(c.get() + d));
-}
-fn live() -> i64 {
-    LIVE.with(|c| c.get())
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc(l);
-        if !p.is_null() {
-            add_live(l.size() as i64);
-        }
-        p
-    }
-    unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
-        let p = System.alloc_zeroed(l);
-        if !p.is_null() {
-            add_live(l.size() as i64);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l);
-        add_live(-(l.size() as i64));
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        let q = System.realloc(p, l, new);
-        if !q.is_null() {
-            add_live(new as i64 - l.size() as i64);
-        }
-        q
-    }
-}
+// counting allocator (bytes live on the current thread): tests/common/live_bytes.rs
+#[path = "common/live_bytes.rs"]
+mod live_bytes;
+use live_bytes::{live, Counting};
 #[global_allocator]
 static ALLOC: Counting = Counting;
 

@@ -220,8 +220,9 @@ struct ElementKernel {
     /// `E_1(m)`, m = 1..=CORRECTION_LEN: the quadrature's error on a kink `(t - t_k)_+` at
     /// m steps after it, in units of `h^{1-a}` (see `Kink`)
     kink_cq: Vec<f64>,
-    /// `R_m(1 - a)`, m = 1..=START_LEN: Numerov's residual on the acceleration
-    /// `((t - t_k)/h)^{1-a}` that a kink gives through the fractional element
+    /// `R_m(1 - a) / Gamma(2 - a)`, m = 1..=START_LEN: Numerov's residual on the
+    /// acceleration `((t - t_k)/h)^{1-a}/Gamma(2-a)` that a kink gives through the fractional
+    /// element
     kink_numerov: Vec<f64>,
     /// starting weights `(W_{n,1}, W_{n,2})` on `(v_1, v_2)` (n = 1..=CORRECTION_LEN at
     /// index n-1), dimensionless
@@ -249,7 +250,8 @@ impl ElementKernel {
             far_d.push(1.0);
         }
         let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
-        let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a)).collect();
+        let g = gamma(2.0 - a);
+        let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a) / g).collect();
         ElementKernel {
             a,
             order,
@@ -514,8 +516,6 @@ struct Interval {
     /// start time of the interval and the master's sample there
     t_a: f64,
     input: Input,
-    /// the inputs at the end that the provisional levels assumed
-    x_end: [f64; 2],
 }
 
 /// The response of every level of an interval to a unit mismatch `e_c` of input c at its
@@ -754,7 +754,7 @@ impl TryFrom<IsolatorState> for Isolator {
     /// with the name of the field.
     fn try_from(mut st: IsolatorState) -> Result<Self, Error> {
         st.settings.validate(&st.params)?;
-        let kernel = Arc::new(build_kernel(&st.params, &st.settings));
+        let kernel = Arc::new(build_kernel(&st.params, &st.settings, st.settings.substeps(&st.params)));
         for (m, k) in st.mem.iter().zip(&kernel.el) {
             if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() {
                 return Err(bad_state("mem", f64::NAN, "ring, head and modes of the sizes this build uses"));
@@ -775,9 +775,9 @@ impl TryFrom<IsolatorState> for Isolator {
     }
 }
 
-fn build_kernel(p: &Params, s: &Settings) -> Kernel {
+fn build_kernel(p: &Params, s: &Settings, substeps: u64) -> Kernel {
     // the design horizon in internal steps: horizon_steps counts steps of max_step
-    let horizon = s.horizon_steps * s.substeps(p) as f64;
+    let horizon = s.horizon_steps * substeps as f64;
     Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)] }
 }
 
@@ -845,7 +845,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     }
     if let Some(iv) = &st.interval {
         let levels = st.n + 1 - iv.n_start.min(st.n + 1);
-        if !(st.pending.is_some() && iv.n_start <= st.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && finite(&iv.x_end) && iv.t_a.is_finite()) {
+        if !(st.pending.is_some() && iv.n_start <= st.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && iv.t_a.is_finite()) {
             return Err(bad_state("state.interval", iv.n_start as f64, "an interval of 2..=MAX_CORRECTED_LEVELS levels ending at the pending level"));
         }
         let i = &iv.input;
@@ -909,19 +909,6 @@ fn spring(p: &Params, i: usize) -> f64 {
     }
 }
 
-trait Damping {
-    fn c(&self, i: usize) -> f64;
-}
-impl Damping for Params {
-    /// The damping coefficient of element `i` (0: c1, 1: c2).
-    fn c(&self, i: usize) -> f64 {
-        if i == 0 {
-            self.c1
-        } else {
-            self.c2
-        }
-    }
-}
 
 /// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
 /// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
@@ -947,7 +934,9 @@ impl Isolator {
         check_finite("start time", t0)?;
         check_finite("x1", x1)?;
         check_finite("x2", x2)?;
-        let kernel = Arc::new(build_kernel(p, s));
+        let substeps = s.substeps(p);
+        let h = s.max_step / substeps as f64;
+        let kernel = Arc::new(build_kernel(p, s, substeps));
         // the static equilibrium, written once (Params::equilibrium)
         let [f1, f2, y0] = p.equilibrium(x1, x2);
         let rest = Outputs { f1, f2, y: y0 };
@@ -957,12 +946,12 @@ impl Isolator {
             params: *p,
             settings: *s,
             t0,
-            h: s.internal_step(p),
+            h,
             start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
             f_first: 0.0,
-            substeps: s.substeps(p),
+            substeps,
             start_line: [x1, x2],
-            ch: [p.c1 * s.internal_step(p).powf(-p.alpha1), p.c2 * s.internal_step(p).powf(-p.alpha2)],
+            ch: [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)],
             n: 0,
             t: t0,
             x_now: [x1, x2],
@@ -1270,10 +1259,12 @@ impl Isolator {
                     c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
                 }
                 if m <= START_LEN {
-                    // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a)
+                    // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a); in
+                    // units of h: c_i h^{1-a} = (c_i h^{-a}) h, and the table holds R_m/Gamma.
+                    // The linear part's residual is nonzero only at m = 1 (Numerov is exact
+                    // for a linear acceleration once its stencil is past the kink)
                     let lin = if m == 1 { numerov_residual(1, 1.0) } else { 0.0 };
-                    c.kink_mass += kink.slope[i] * spring(p, i) * h * lin
-                        + kink.slope[i] * p.c(i) * h.powf(1.0 - el.a) / gamma(2.0 - el.a) * el.kink_numerov[m as usize - 1];
+                    c.kink_mass += kink.slope[i] * h * (spring(p, i) * lin + st.ch[i] * el.kink_numerov[m as usize - 1]);
                 }
             }
         }
@@ -1544,7 +1535,8 @@ impl Isolator {
     fn pending_with(&self, p: &Level, x: [f64; 2]) -> Level {
         match (&self.st.interval, self.resp()) {
             (Some(iv), Some(iv_resp)) => {
-                let e = [x[0] - iv.x_end[0], x[1] - iv.x_end[1]];
+                // the pending level holds the end value the provisional levels assumed
+                let e = [x[0] - p.x[0], x[1] - p.x[1]];
                 let j = (self.st.n - iv.n_start) as usize;
                 let iv = iv_resp;
                 let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
@@ -1565,8 +1557,10 @@ impl Isolator {
     }
 
     /// The committed levels of the interval with the master's end value `x` (the pending
-    /// level is done by `pending_with`): ring of recent values, two-step state, outputs.
-    fn apply_interval(&mut self, x: [f64; 2]) {
+    /// level is done by `pending_with`): ring of recent values, two-step state, outputs;
+    /// `assumed` is the end value the provisional levels were solved with (the pending
+    /// level's inputs).
+    fn apply_interval(&mut self, x: [f64; 2], assumed: [f64; 2]) {
         let kind = std::mem::replace(&mut self.resp_kind, RespKind::None);
         let Some(rec) = self.st.interval.take() else { return };
         let iv = match kind {
@@ -1574,7 +1568,7 @@ impl Isolator {
             RespKind::Steady => &self.steady,
             RespKind::Own => &self.own,
         };
-        let e = [x[0] - rec.x_end[0], x[1] - rec.x_end[1]];
+        let e = [x[0] - assumed[0], x[1] - assumed[1]];
         if e == [0.0, 0.0] {
             return;
         }
@@ -1803,13 +1797,13 @@ impl Isolator {
         self.st.t0 + n as f64 * self.st.h
     }
 
-    /// Integrates exactly to `time() + dt` with `x(t) = input.x + input.dx (t - time())`
-    /// over the step (held inputs: `dx = 0`). Internal steps are the grid steps `h =
-    /// max_step`; a final point between grid nodes gets dense output (see the module doc).
+    /// Integrates exactly to `time() + dt` with the inputs of [`Input`] over the step (held
+    /// inputs: `dx = ddx = 0`). Internal steps are the grid steps h (module doc); a final
+    /// point between grid nodes gets dense output.
     ///
     /// The time is `time() + dt` in floating point, so a long run of `step` calls carries the
     /// rounding of the sum; masters that know their communication points should call
-    /// [`Isolator::step_to`] (points within 1e-6 of a grid step of a node are on it).
+    /// [`Isolator::step_to`] (points within [`snap_tolerance`] of a node are on it).
     pub fn step(&mut self, dt: f64, input: &Input) -> Result<Outputs, Error> {
         self.step_to(self.st.t + dt, input)
     }
@@ -1875,7 +1869,7 @@ impl Isolator {
             // the master's value at this grid node is the input sample of its level (and the
             // end value of the interval that led to it)
             let lvl = if p.x == input.x { p } else { self.pending_with(&p, input.x) };
-            self.apply_interval(input.x);
+            self.apply_interval(input.x, p.x);
             self.commit(lvl);
         }
         self.st.interval = None;
@@ -1909,12 +1903,10 @@ impl Isolator {
             self.dense_output(prov.out, s)
         };
         let levels = self.st.n + self.st.pending.is_some() as u64 - n_start;
-        if let Some(p) = &self.st.pending {
-            if levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
-                let iv = Interval { n_start, t_a: t_start, input: *input, x_end: p.x };
-                self.response_for(&iv);
-                self.st.interval = Some(iv);
-            }
+        if self.st.pending.is_some() && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
+            let iv = Interval { n_start, t_a: t_start, input: *input };
+            self.response_for(&iv);
+            self.st.interval = Some(iv);
         }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
