@@ -14,6 +14,7 @@ pub mod error;
 pub mod fmi;
 pub mod params;
 pub mod poles;
+pub mod ramp_response;
 pub mod reference;
 pub mod special;
 pub mod stepper;

@@ -156,3 +156,8 @@ pub const FIT_EQUIVALENT_CHI2: f64 = 18.5;
 /// Fit with `--noise relative-phase`: phases below this [rad] are weighted as if they were
 /// this large (a 1 % error of a zero phase is not a zero error).
 pub const FIT_PHASE_FLOOR_RAD: f64 = 1e-3;
+
+/// Nodes of the fixed Talbot contour of `ramp_response.rs`: the truncation error falls like
+/// `10^{-0.6 M}` and the rounding grows like `e^{0.4 M}` eps (Abate & Valkó 2004); 24 gives
+/// ~1e-12 relative in double precision.
+pub const TALBOT_NODES: usize = 24;

@@ -58,10 +58,10 @@ fn errors(case: &Case, times: &[f64], got: &[Outputs]) -> (f64, f64) {
 /// Measured today per case: (F1, F2) with secant slopes, (F1, F2) with exact derivatives.
 /// The tests assert 3x of these.
 const MEASURED: [(&str, [f64; 4]); 4] = [
-    ("step_like", [1.28e-6, 8.32e-8, 3.95e-5, 7.92e-8]),
-    ("resonant_sine", [7.93e-8, 6.99e-8, 7.79e-5, 6.51e-8]),
-    ("nondefault_both_sleeves", [3.80e-5, 1.58e-7, 3.09e-4, 5.62e-5]),
-    ("preloaded_sine", [2.59e-8, 1.63e-8, 1.22e-5, 1.63e-8]),
+    ("step_like", [1.16e-6, 3.29e-8, 3.94e-5, 4.90e-8]),
+    ("resonant_sine", [7.08e-8, 6.98e-8, 7.79e-5, 6.50e-8]),
+    ("nondefault_both_sleeves", [3.34e-5, 1.04e-7, 3.05e-4, 5.62e-5]),
+    ("preloaded_sine", [4.48e-9, 3.44e-9, 1.22e-5, 3.98e-9]),
 ];
 
 fn measured(name: &str) -> [f64; 4] {
@@ -93,10 +93,16 @@ fn observed_order_on_a_halving_sequence_is_each_cases_own() {
     // measured today on h = 4e-5, 2e-5, 1e-5: 4 where the solution is smooth, 2 where the
     // start at t0 limits it (step-like inputs); asserted to within 0.15 of today's
     let orders_today: [(&str, [f64; 2]); 4] = [
-        ("step_like", [2.10, 1.98]),
+        // (2.10, 1.98 before the kink tables of the stepper took the start-up error out: the
+        // errors are smaller at every h, 1.55e-5 / 4.20e-6 / 1.16e-6, and what is left is the
+        // secant slopes' own second order)
+        ("step_like", [1.89, 1.86]),
         ("resonant_sine", [4.02, 3.83]),
-        ("nondefault_both_sleeves", [1.91, 1.82]),
-        ("preloaded_sine", [2.86, 2.81]),
+        // (1.91, 1.82 before the kink tables; the error at 1e-5 s went from 3.80e-5 to 3.34e-5)
+        ("nondefault_both_sleeves", [1.71, 1.70]),
+        // (2.86, 2.81 before the kink tables; the error at 1e-5 s went from 2.6e-8 to 4.5e-9,
+        // near the floor of the compressed memory)
+        ("preloaded_sine", [2.41, 1.80]),
     ];
     for case in accuracy_cases() {
         let today = orders_today.iter().find(|(n, _)| *n == case.name).unwrap().1;

@@ -90,20 +90,21 @@ fn extreme_parameters_run_and_a_ramp_over_the_first_step_leaves_no_persistent_er
     let h = s.max_step;
     let e = run(&Params::default(), &s, &ramp_over_first_step(h), h, 0.02, h);
     println!("ramp over the first step: all {:.2e}, >= 1 ms after {:.2e}", e.all, e.late);
-    // measured 3.47e-3 / 7.81e-5 (before the kink corrections: 1.6e-3 persistent)
-    assert!(e.all <= 1.0e-2 && e.late <= 2.3e-4, "{:e} {:e}", e.all, e.late);
+    // measured 1.36e-6 / 1.36e-6 (before the kink tables 3.47e-3 / 7.81e-5; before the kink
+    // corrections 1.6e-3 persistent)
+    assert!(e.all <= 4.1e-6 && e.late <= 4.1e-6, "{:e} {:e}", e.all, e.late);
     // (name, parameters, settings, bound on the error over the run, bound after 1 ms): 3x
     // of what is measured today (in the comment)
     let sets: Vec<(&str, Params, Settings, f64, f64)> = vec![
-        // 31 internal steps per max_step; 5.57e-6 / 5.1e-10
-        ("m = 1e-6 kg", Params { m: 1e-6, ..Params::default() }, s, 1.7e-5, 1.6e-9),
+        // 31 internal steps per max_step; 1.69e-9 / 5.13e-10 (before the kink tables 5.57e-6)
+        ("m = 1e-6 kg", Params { m: 1e-6, ..Params::default() }, s, 5.1e-9, 1.6e-9),
         // 22 substeps; the internal mode at sqrt(2e12/0.44) = 2.1e6 rad/s (340 kHz) is kept
-        // stable (h omega <= 1) but not resolved: 4.71e-4 / 4.71e-4
+        // stable (h omega <= 1) but not resolved: 4.67e-4 / 4.67e-4
         ("k1 = k2 = 1e12 N/m", Params { k1: 1e12, k2: 1e12, ..Params::default() }, s, 1.5e-3, 1.5e-3),
-        // no fractional damping: 4.21e-8 / 4.21e-8
-        ("c = 0", Params { c1: 0.0, c2: 0.0, ..Params::default() }, s, 1.3e-7, 1.3e-7),
-        // 4 substeps, communication step 1e-4 s: 8.17e-3 / 4.59e-3
-        ("max_step = 1e-3", Params::default(), Settings { max_step: 1e-3, ..s }, 2.5e-2, 1.4e-2),
+        // no fractional damping: 3.77e-8 / 3.75e-8
+        ("c = 0", Params { c1: 0.0, c2: 0.0, ..Params::default() }, s, 1.2e-7, 1.2e-7),
+        // 4 substeps, communication step 1e-4 s: 7.85e-3 / 5.65e-3
+        ("max_step = 1e-3", Params::default(), Settings { max_step: 1e-3, ..s }, 2.4e-2, 1.7e-2),
     ];
     for (what, p, st, b_all, b_late) in &sets {
         let sig = Signal { parts: vec![(0.0, Excitation::step_like(0.0, 1e-3, 2e-3))] };
@@ -135,15 +136,15 @@ fn every_order_with_kinks_at_the_start_and_at_5_ms() {
     // measured today: (first 10, all, >= 1 ms) after the kink at t0, (all, >= 1 ms) after the
     // kink at 5 ms; each asserted at 3x
     let table: [((f64, f64), [f64; 5]); 9] = [
-        ((0.02, 0.02), [4.62e-8, 1.46e-7, 1.45e-7, 3.61e-8, 3.44e-8]),
-        ((0.15, 0.15), [1.97e-7, 2.46e-7, 2.26e-7, 4.83e-7, 3.05e-8]),
-        ((0.3, 0.3), [7.61e-6, 7.61e-6, 6.92e-7, 5.90e-6, 5.31e-8]),
-        ((0.5, 0.5), [8.58e-4, 8.58e-4, 2.91e-7, 3.54e-4, 1.35e-7]),
-        ((0.6, 0.85), [2.52e-3, 2.52e-3, 2.99e-6, 1.39e-3, 7.58e-7]),
-        ((0.65, 0.65), [1.80e-2, 1.80e-2, 4.95e-7, 9.50e-3, 1.09e-7]),
-        ((0.8, 0.8), [3.80e-3, 3.80e-3, 5.48e-6, 2.68e-3, 4.02e-6]),
-        ((0.9, 0.9), [8.28e-4, 8.28e-4, 9.33e-6, 6.53e-4, 7.77e-6]),
-        ((0.95, 0.95), [1.16e-3, 1.16e-3, 1.00e-5, 1.01e-3, 8.90e-6]),
+        ((0.02, 0.02), [4.42e-8, 1.40e-7, 1.39e-7, 3.34e-8, 3.33e-8]),
+        ((0.15, 0.15), [9.03e-8, 2.44e-7, 2.23e-7, 4.40e-7, 2.55e-8]),
+        ((0.3, 0.3), [6.86e-7, 1.16e-6, 7.65e-7, 5.68e-6, 5.29e-8]),
+        ((0.5, 0.5), [1.93e-5, 1.93e-5, 2.17e-7, 8.50e-5, 1.09e-7]),
+        ((0.6, 0.85), [1.56e-5, 1.56e-5, 8.15e-7, 4.79e-6, 4.66e-7]),
+        ((0.65, 0.65), [2.19e-4, 2.19e-4, 1.71e-7, 4.07e-4, 1.08e-7]),
+        ((0.8, 0.8), [5.04e-5, 5.04e-5, 5.54e-6, 2.04e-5, 4.02e-6]),
+        ((0.9, 0.9), [2.53e-5, 2.53e-5, 9.34e-6, 2.06e-5, 7.77e-6]),
+        ((0.95, 0.95), [2.68e-5, 2.68e-5, 1.00e-5, 2.32e-5, 8.90e-6]),
     ];
     for &((a1, a2), m) in &table {
         let p = Params { alpha1: a1, alpha2: a2, ..Params::default() };

@@ -32,6 +32,7 @@
 //! level n+1. Grid times are `t0 + n h` from integers, so nothing accumulates.
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
+use super::kink_tables::{self, KinkKind, KinkTables, KINK_TABLE_LEN};
 use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
@@ -330,12 +331,18 @@ fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
 #[derive(Debug)]
 struct Kernel {
     el: [Arc<ElementKernel>; 2],
+    /// the scheme's error after a kink (`kink_tables.rs`), added to the outputs; `None` for
+    /// the probes that measure it and where the exact ramp response is not available
+    kinks: Option<Arc<KinkTables>>,
 }
 
 impl Drop for Kernel {
     /// Tables that no other instance uses leave the cache with this instance, so nothing
     /// outlives the last instance (a weak reference would keep the allocation alive).
     fn drop(&mut self) {
+        if let Some(t) = &self.kinks {
+            kink_tables::release(t);
+        }
         let mut cache = kernel_cache();
         cache.retain(|(_, w)| {
             let mine = self.el.iter().any(|e| {
@@ -352,7 +359,7 @@ impl Drop for Kernel {
 
 /// History of `v = u - u(t0)` for one element.
 #[derive(Debug, PartialEq, Default, Serialize, Deserialize)]
-struct ElementMemory {
+pub(super) struct ElementMemory {
     /// ring of the last L values, stored twice so the window is one slice
     ring: Vec<f64>,
     head: usize,
@@ -467,6 +474,8 @@ pub struct IsolatorState {
     substeps: u64,
     /// `x_i(t0) + x_i'(t0) h` (set by the first step)
     start_line: [f64; 2],
+    /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
+    start_slope: [f64; 2],
     /// committed grid levels
     n: u64,
     /// current time (t0 + n h + offset, as the caller's communication points give it)
@@ -637,7 +646,7 @@ impl Clone for ElementMemory {
 
 impl Clone for IsolatorState {
     fn clone(&self) -> Self {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
         IsolatorState {
             params: *params,
             settings: *settings,
@@ -648,6 +657,7 @@ impl Clone for IsolatorState {
             f_first: *f_first,
             substeps: *substeps,
             start_line: *start_line,
+            start_slope: *start_slope,
             n: *n,
             t: *t,
             x_now: *x_now,
@@ -669,7 +679,7 @@ impl Clone for IsolatorState {
     /// Field by field, reusing the history buffers (the destructuring names every field, so
     /// a new one cannot be forgotten here).
     fn clone_from(&mut self, src: &Self) {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
         self.params = *params;
         self.settings = *settings;
         self.t0 = *t0;
@@ -679,6 +689,7 @@ impl Clone for IsolatorState {
         self.f_first = *f_first;
         self.substeps = *substeps;
         self.start_line = *start_line;
+        self.start_slope = *start_slope;
         self.n = *n;
         self.t = *t;
         self.x_now = *x_now;
@@ -754,7 +765,7 @@ impl TryFrom<IsolatorState> for Isolator {
     /// with the name of the field.
     fn try_from(mut st: IsolatorState) -> Result<Self, Error> {
         st.settings.validate(&st.params)?;
-        let kernel = Arc::new(build_kernel(&st.params, &st.settings, st.settings.substeps(&st.params)));
+        let kernel = Arc::new(build_kernel(&st.params, &st.settings, st.settings.substeps(&st.params), true));
         for (m, k) in st.mem.iter().zip(&kernel.el) {
             if m.ring.len() != 2 * RECENT || m.head >= RECENT || m.modes.len() != k.far_c.len() {
                 return Err(bad_state("mem", f64::NAN, "ring, head and modes of the sizes this build uses"));
@@ -775,10 +786,11 @@ impl TryFrom<IsolatorState> for Isolator {
     }
 }
 
-fn build_kernel(p: &Params, s: &Settings, substeps: u64) -> Kernel {
+fn build_kernel(p: &Params, s: &Settings, substeps: u64, with_kink_tables: bool) -> Kernel {
     // the design horizon in internal steps: horizon_steps counts steps of max_step
     let horizon = s.horizon_steps * substeps as f64;
-    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)] }
+    let kinks = if with_kink_tables { kink_tables::shared(p, s) } else { None };
+    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)], kinks }
 }
 
 fn bad_state(name: &'static str, value: f64, allowed: &'static str) -> Error {
@@ -822,6 +834,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     for (name, v) in [
         ("state.f_first", &[st.f_first][..]),
         ("state.start_line", &st.start_line[..]),
+        ("state.start_slope", &st.start_slope[..]),
         ("state.start_shape", &shape[..]),
         ("state.x_now", &st.x_now[..]),
         ("state.u0", &st.u0[..]),
@@ -930,13 +943,22 @@ impl Isolator {
     /// An isolator at rest in static equilibrium with the sleeves at `x1`, `x2` at time `t0`
     /// (model.md: `y0 = (k1 x1 + k2 x2)/(k1 + k2)`, `F1 = k0 (x2 - x1) = -F2`).
     pub fn new(p: &Params, s: &Settings, t0: f64, x1: f64, x2: f64) -> Result<Isolator, Error> {
+        Self::build(p, s, t0, x1, x2, true)
+    }
+
+    /// [`Isolator::new`] without the kink tables (the probes that measure them).
+    pub(super) fn without_kink_tables(p: &Params, s: &Settings, t0: f64, x1: f64, x2: f64) -> Result<Isolator, Error> {
+        Self::build(p, s, t0, x1, x2, false)
+    }
+
+    fn build(p: &Params, s: &Settings, t0: f64, x1: f64, x2: f64, with_kink_tables: bool) -> Result<Isolator, Error> {
         s.validate(p)?;
         check_finite("start time", t0)?;
         check_finite("x1", x1)?;
         check_finite("x2", x2)?;
         let substeps = s.substeps(p);
         let h = s.max_step / substeps as f64;
-        let kernel = Arc::new(build_kernel(p, s, substeps));
+        let kernel = Arc::new(build_kernel(p, s, substeps, with_kink_tables));
         // the static equilibrium, written once (Params::equilibrium)
         let [f1, f2, y0] = p.equilibrium(x1, x2);
         let rest = Outputs { f1, f2, y: y0 };
@@ -951,6 +973,7 @@ impl Isolator {
             f_first: 0.0,
             substeps,
             start_line: [x1, x2],
+            start_slope: [0.0; 2],
             ch: [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)],
             n: 0,
             t: t0,
@@ -1017,9 +1040,101 @@ impl Isolator {
         let n = |k: &ElementKernel| k.far_c.iter().zip(&k.far_d).filter(|(c, d)| !(**c == 0.0 && **d == 1.0)).count();
         [n(&self.kernel.el[0]), n(&self.kernel.el[1])]
     }
+    /// The history a sequence `dv` of changes of `v` at levels 1..=dv.len() (the same for both
+    /// elements) leaves in each element's memory, pushed as the scheme pushes `v`: what turns
+    /// a probe's history into the exact one (`kink_tables.rs`).
+    pub(super) fn memory_delta(&self, dv: &[f64]) -> [ElementMemory; 2] {
+        let memory = self.st.settings.memory;
+        [0, 1].map(|i| {
+            let k = &self.kernel.el[i];
+            let mut m = ElementMemory::new(k.far_c.len());
+            for (j, &v) in dv.iter().enumerate() {
+                m.push(k, memory, v, j as u64 + 1);
+            }
+            m
+        })
+    }
+
+    /// At the level KINK_TABLE_LEN after a kink: the state becomes the exact one for the
+    /// kink's part of the input (`KinkTables::delta`), and the table stops.
+    fn inject_kink(&mut self, kind: KinkKind, kink_level: u64, slope: [f64; 2]) {
+        let Some(t) = self.kernel.kinks.clone() else { return };
+        let st = &mut self.st;
+        for j in 0..2 {
+            let s = slope[j];
+            if s == 0.0 {
+                continue;
+            }
+            let (rows, d) = t.delta(kind, j);
+            let r = |i: usize| rows[i][j];
+            st.y[0] += s * r(2).y;
+            st.y[1] += s * r(1).y;
+            st.f[0] += s * (r(2).f1 + r(2).f2);
+            st.f[1] += s * (r(1).f1 + r(1).f2);
+            for (o, r) in st.outs.iter_mut().zip(rows.iter().map(|r| r[j])) {
+                o.f1 += s * r.f1;
+                o.f2 += s * r.f2;
+                o.y += s * r.y;
+            }
+            for (m, dm) in st.mem.iter_mut().zip(&d.mem) {
+                for q in 0..RECENT {
+                    let add = s * dm.ring[dm.head + q];
+                    let i = (m.head + q) % RECENT;
+                    m.ring[i] += add;
+                    m.ring[i + RECENT] += add;
+                }
+                for (a, b) in m.modes.iter_mut().zip(&dm.modes) {
+                    *a += s * b;
+                }
+                m.far += s * dm.far;
+                m.v12[0] += s * dm.v12[0];
+                m.v12[1] += s * dm.v12[1];
+                let off = d.probe_level as usize;
+                for (a, b) in m.all.iter_mut().skip(kink_level as usize).zip(dm.all.iter().skip(off)) {
+                    *a += s * b;
+                }
+            }
+        }
+    }
+
     /// Outputs at the current time.
     pub fn outputs(&self) -> Outputs {
-        self.st.cur
+        self.corrected(self.st.cur, self.level_now())
+    }
+
+    /// Position of the current time on the grid, in levels from t0.
+    fn level_now(&self) -> f64 {
+        let st = &self.st;
+        if st.pending.is_some() {
+            (st.n + 1) as f64
+        } else if let Some((_, s)) = &st.between {
+            st.n as f64 + s
+        } else {
+            st.n as f64
+        }
+    }
+
+    /// `o` (the scheme's outputs at `level` levels from t0) plus the kink tables' corrections
+    /// for the kink at t0 and the kinks since (`kink_tables.rs`).
+    #[inline]
+    fn corrected(&self, mut o: Outputs, level: f64) -> Outputs {
+        let st = &self.st;
+        let Some(t) = &self.kernel.kinks else { return o };
+        let start = level <= KINK_TABLE_LEN as f64;
+        if !(start || st.kinks_until != 0) || t.h != st.h {
+            return o;
+        }
+        let len = KINK_TABLE_LEN as u64;
+        if start && st.n < len {
+            t.at(KinkKind::Start, level, st.start_slope, &mut o);
+        }
+        if st.kinks_until != 0 {
+            for k in st.kinks.iter().filter(|k| k.level > 0 && st.n < k.level + len) {
+                let kind = if k.level == 1 { KinkKind::Level1 } else { KinkKind::Later };
+                t.at(kind, level - k.level as f64, k.slope, &mut o);
+            }
+        }
+        o
     }
     /// Outputs at the current time with the inputs changed to `x` right now (direct
     /// feedthrough, history fixed; the input derivatives stay as they are). At a grid node
@@ -1030,6 +1145,11 @@ impl Isolator {
     /// (`F1 -= k1 dx1`, `F2 -= k2 dx2`) and the rest follows in the next step.
     /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
+        self.corrected(self.outputs_with_raw(x), self.level_now())
+    }
+
+    /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
+    fn outputs_with_raw(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
             return if p.x == x { p.out } else { self.pending_with(p, x).out };
         }
@@ -1113,12 +1233,13 @@ impl Isolator {
         let committed = (st.n.min(2) + 1) as usize;
         let mut pts: [Outputs; 4] = [Outputs::default(); 4];
         let mut m = 0;
+        let first = (st.n + 1 - committed as u64) as f64;
         for q in &st.outs[3 - committed..] {
-            pts[m] = *q;
+            pts[m] = self.corrected(*q, first + m as f64);
             m += 1;
         }
         if let Some(nx) = next {
-            pts[m] = nx;
+            pts[m] = self.corrected(nx, (st.n + 1) as f64);
             m += 1;
         }
         if m < 2 {
@@ -1258,6 +1379,12 @@ impl Isolator {
                 if m as usize <= CORRECTION_LEN {
                     c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
                 }
+                if kink.level == 1 && (level as usize) <= CORRECTION_LEN {
+                    // a kink at level 1 puts `-s_i h` into v_2, which the starting weights
+                    // (made for `t`, `t^2` from t0) would extend as if smooth: that part of
+                    // their correction is taken back
+                    c.kink_known[i] += st.ch[i] * el.corr[level as usize - 1][1] * kink.slope[i] * h;
+                }
                 if m <= START_LEN {
                     // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a); in
                     // units of h: c_i h^{1-a} = (c_i h^{-a}) h, and the table holds R_m/Gamma.
@@ -1390,6 +1517,19 @@ impl Isolator {
             st.f_first = l.out.f1 + l.out.f2;
         }
         st.n = level;
+        // the kinks whose tables end here hand over to the state
+        let len = KINK_TABLE_LEN as u64;
+        if self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) && (level == len || (self.st.kinks_until != 0 && level > len)) {
+            if level == len {
+                self.inject_kink(KinkKind::Start, 0, self.st.start_slope);
+            }
+            for k in self.st.kinks {
+                if k.level > 0 && k.level + len == level {
+                    let kind = if k.level == 1 { KinkKind::Level1 } else { KinkKind::Later };
+                    self.inject_kink(kind, k.level, k.slope);
+                }
+            }
+        }
     }
 
     /// The response of the levels of the communication interval just solved (levels
@@ -1863,6 +2003,7 @@ impl Isolator {
             self.set_grid(h);
             self.st.start_shape = self.start_shape(input.dx);
             self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
+            self.st.start_slope = input.dx;
         }
         let n_start = self.st.n + self.st.pending.is_some() as u64;
         if let Some(p) = self.st.pending.take() {
@@ -1910,7 +2051,7 @@ impl Isolator {
         }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
-        Ok(self.st.cur)
+        Ok(self.outputs())
     }
 }
 

@@ -4,6 +4,7 @@
 // loops over the two elements / lanes read as the equations they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 mod interpolation;
+pub mod kink_tables;
 pub mod isolator;
 mod lanes;
 pub mod soe;

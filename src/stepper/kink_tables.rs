@@ -1,0 +1,184 @@
+//! What the scheme gets wrong after a kink of its inputs, measured once per bushing and added
+//! to the outputs: the scheme's error is then that of a smooth input.
+//!
+//! The scheme is linear. An input whose slope jumps by `s` at a grid node `t_k` is a smooth
+//! input plus `s (t - t_k)_+`, so its error is the smooth input's error plus `s E(t - t_k)`,
+//! where `E = exact - scheme` for the unit ramp of one sleeve from rest. After a kink the
+//! solution is a series in `t^{k(2-a)}` (the fractional coupling of the mass): for orders
+//! above ~0.3 its fast internal mode lasts only a few internal steps, which neither the
+//! starting weights (exact for `t`, `t^2`) nor Numerov's start-up weights represent, so `E`
+//! is 1e-4..1e-1 of `k0 x` over the first steps (measured: `tests/stepper_orders_and_kinks.rs`).
+//!
+//! `E` is computed here, at the first instance of a bushing: the exact ramp response by
+//! Talbot inversion (`ramp_response.rs`, independent of the scheme) minus the scheme's own
+//! response, run from rest on the same grid. The scheme is shift-invariant for kinks at
+//! level 2 and later; the kink at t0 (the start-up weights act on it) and a kink at level 1
+//! (they act on its first value) have tables of their own. `E` decays with the kink's fast
+//! mode: by KINK_TABLE_LEN levels it is below 2e-7 of `k0 x` for every order up to 0.95,
+//! the level of the scheme's smooth error.
+
+use super::isolator::{ElementMemory, Input, Isolator, Outputs, Settings};
+use crate::params::Params;
+use crate::ramp_response::RampResponse;
+use std::sync::{Arc, Mutex, MutexGuard, Weak};
+
+/// Levels after a kink over which its table is added.
+pub const KINK_TABLE_LEN: usize = 256;
+
+/// The three kinds of kink (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KinkKind {
+    /// the slopes of the inputs at t0 (from rest)
+    Start = 0,
+    /// a slope jump at level 1
+    Level1 = 1,
+    /// a slope jump at level 2 or later
+    Later = 2,
+}
+
+/// `E` per kind, per level m = 1..=KINK_TABLE_LEN after the kink (index m-1), per sleeve
+/// whose slope jumps: the error of `(F1, F2, y)` for a unit slope jump [N, N, m per m/s].
+#[derive(Debug)]
+pub struct KinkTables {
+    /// the grid step they were computed for
+    pub h: f64,
+    tab: [Vec<[Outputs; 2]>; 3],
+    /// per kind and sleeve: what the history of `v` lacks at the table's end (the exact
+    /// minus the scheme's `y` at every level since the kink, pushed as the scheme pushes
+    /// `v`), handed to the state there so that nothing is left to persist
+    delta: [[StateDelta; 2]; 3],
+}
+
+/// See [`KinkTables::delta`].
+#[derive(Debug, Default)]
+pub struct StateDelta {
+    /// the level of the probe's kink (its memory holds the levels from 1)
+    pub(super) probe_level: u64,
+    pub(super) mem: [ElementMemory; 2],
+}
+
+impl KinkTables {
+    /// The correction at `m` levels after a kink of kind `kind` with slope jumps `slope`;
+    /// `m` may lie between levels (dense output: linear between the two), 0 outside the table.
+    #[inline]
+    pub fn at(&self, kind: KinkKind, m: f64, slope: [f64; 2], out: &mut Outputs) {
+        if !(m > 0.0 && m <= KINK_TABLE_LEN as f64) {
+            return;
+        }
+        let t = &self.tab[kind as usize];
+        let i = m.ceil() as usize;
+        let w = m - (i - 1) as f64;
+        let zero = [Outputs::default(); 2];
+        let (a, b) = (if i >= 2 { &t[i - 2] } else { &zero }, &t[i - 1]);
+        for j in 0..2 {
+            if slope[j] != 0.0 {
+                let s = slope[j];
+                out.f1 += s * (a[j].f1 + w * (b[j].f1 - a[j].f1));
+                out.f2 += s * (a[j].f2 + w * (b[j].f2 - a[j].f2));
+                out.y += s * (a[j].y + w * (b[j].y - a[j].y));
+            }
+        }
+    }
+
+    /// The table of `kind` for a unit slope jump of sleeve `j` (`(F1, F2, y)` errors at
+    /// levels 1..=KINK_TABLE_LEN after the kink) and the history it leaves.
+    /// (the last three rows, for both sleeves)
+    pub fn delta(&self, kind: KinkKind, j: usize) -> (&[[Outputs; 2]], &StateDelta) {
+        (&self.tab[kind as usize][KINK_TABLE_LEN - 3..], &self.delta[kind as usize][j])
+    }
+
+    /// Heap bytes of the tables.
+    pub fn bytes(&self) -> usize {
+        self.tab.iter().map(|t| t.capacity() * std::mem::size_of::<[Outputs; 2]>()).sum()
+    }
+
+    /// Builds the tables for a bushing, or `None` when the exact ramp response is not
+    /// available (the poles cannot be found) or a probe fails.
+    fn build(p: &Params, s: &Settings) -> Option<KinkTables> {
+        let rr = RampResponse::new(p)?;
+        let probe0 = Isolator::without_kink_tables(p, s, 0.0, 0.0, 0.0).ok()?;
+        let h = probe0.grid_step();
+        let exact: Vec<[Outputs; 2]> = (1..=KINK_TABLE_LEN)
+            .map(|m| {
+                let t = m as f64 * h;
+                [0, 1].map(|j| {
+                    let [f1, f2, y] = rr.ramp(j, t);
+                    Outputs { f1, f2, y }
+                })
+            })
+            .collect();
+        let mut tab: [Vec<[Outputs; 2]>; 3] = Default::default();
+        let mut delta: [[StateDelta; 2]; 3] = Default::default();
+        for (kind, k) in [(KinkKind::Start, 0usize), (KinkKind::Level1, 1), (KinkKind::Later, 2)] {
+            let mut rows = exact.clone();
+            for (j, dj) in delta[kind as usize].iter_mut().enumerate() {
+                let mut iso = probe0.clone();
+                let x = |n: usize| if n > k { (n - k) as f64 * h } else { 0.0 };
+                let e = |i: usize| if i == j { 1.0 } else { 0.0 };
+                for n in 0..k + KINK_TABLE_LEN {
+                    let slope = if n >= k { 1.0 } else { 0.0 };
+                    let inp = Input { x: [e(0) * x(n), e(1) * x(n)], dx: [e(0) * slope, e(1) * slope], ddx: [0.0; 2] };
+                    iso.step_to((n + 1) as f64 * h, &inp).ok()?;
+                    if n + 1 > k {
+                        let o = iso.outputs_with([e(0) * x(n + 1), e(1) * x(n + 1)]);
+                        let r = &mut rows[n - k][j];
+                        r.f1 -= o.f1;
+                        r.f2 -= o.f2;
+                        r.y -= o.y;
+                    }
+                }
+                // the exact minus the scheme's v = y - x - u0 at the probe's levels 1..
+                let dv: Vec<f64> = (0..k).map(|_| 0.0).chain(rows.iter().map(|r| r[j].y)).collect();
+                *dj = StateDelta { probe_level: k as u64, mem: probe0.memory_delta(&dv) };
+            }
+            if rows.iter().flatten().any(|o| !(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite())) {
+                return None;
+            }
+            tab[kind as usize] = rows;
+        }
+        Some(KinkTables { h, tab, delta })
+    }
+}
+
+type Key = ([u64; 7], [u64; 3]);
+type Cache = Vec<(Key, Weak<KinkTables>)>;
+static CACHE: Mutex<Cache> = Mutex::new(Vec::new());
+
+fn cache() -> MutexGuard<'static, Cache> {
+    // a poisoned lock only means another thread panicked holding it; the list stays valid
+    CACHE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn key(p: &Params, s: &Settings) -> Key {
+    let memory = matches!(s.memory, super::isolator::Memory::Full) as u64;
+    (p.as_array().map(f64::to_bits), [s.max_step.to_bits(), s.horizon_steps.to_bits(), memory])
+}
+
+/// The tables of a bushing, shared by every instance with the same parameters and settings
+/// (computed by the first: ~5 ms).
+pub fn shared(p: &Params, s: &Settings) -> Option<Arc<KinkTables>> {
+    let k = key(p, s);
+    {
+        let mut c = cache();
+        c.retain(|(_, w)| w.strong_count() > 0);
+        if let Some(t) = c.iter().find(|(kk, _)| *kk == k).and_then(|(_, w)| w.upgrade()) {
+            return Some(t);
+        }
+    }
+    // built outside the lock (the probes create instances themselves)
+    let t = Arc::new(KinkTables::build(p, s)?);
+    cache().push((k, Arc::downgrade(&t)));
+    Some(t)
+}
+
+/// Drops the cache entry of tables that only `t` still holds (called when an instance goes,
+/// so nothing outlives the last instance).
+pub fn release(t: &Arc<KinkTables>) {
+    if Arc::strong_count(t) == 1 {
+        let mut c = cache();
+        c.retain(|(_, w)| !std::ptr::eq(w.as_ptr(), Arc::as_ptr(t)) && w.strong_count() > 0);
+        if c.is_empty() {
+            *c = Vec::new();
+        }
+    }
+}
