@@ -90,9 +90,9 @@ fn extreme_parameters_run_and_a_ramp_over_the_first_step_leaves_no_persistent_er
     let h = s.max_step;
     let e = run(&Params::default(), &s, &ramp_over_first_step(h), h, 0.02, h);
     println!("ramp over the first step: all {:.2e}, >= 1 ms after {:.2e}", e.all, e.late);
-    // measured 1.36e-6 / 1.36e-6 (before the kink tables 3.47e-3 / 7.81e-5; before the kink
+    // measured 6.21e-8 / 3.11e-8 (before the kink tables 3.47e-3 / 7.81e-5; before the kink
     // corrections 1.6e-3 persistent)
-    assert!(e.all <= 4.1e-6 && e.late <= 4.1e-6, "{:e} {:e}", e.all, e.late);
+    assert!(e.all <= 1.9e-7 && e.late <= 9.3e-8, "{:e} {:e}", e.all, e.late);
     // (name, parameters, settings, bound on the error over the run, bound after 1 ms): 3x
     // of what is measured today (in the comment)
     let sets: Vec<(&str, Params, Settings, f64, f64)> = vec![

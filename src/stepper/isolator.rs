@@ -1376,7 +1376,10 @@ impl Isolator {
             for i in 0..2 {
                 let el = &self.kernel.el[i];
                 // v_i = y - x_i - u0: its slope jumps by -s_i
-                if m as usize <= CORRECTION_LEN {
+                // (a kink at level 1 ends with the starting weights, at level CORRECTION_LEN:
+                // a ramp over the first step is the difference of the two, and ending them one
+                // level apart would leave a one-point step of their truncation there)
+                if m as usize <= CORRECTION_LEN && (kink.level > 1 || level as usize <= CORRECTION_LEN) {
                     c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
                 }
                 if kink.level == 1 && (level as usize) <= CORRECTION_LEN {
