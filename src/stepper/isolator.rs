@@ -1058,7 +1058,7 @@ impl Isolator {
     /// At the level KINK_TABLE_LEN after a kink: the state becomes the exact one for the
     /// kink's part of the input (`KinkTables::delta`), and the table stops.
     fn inject_kink(&mut self, kind: KinkKind, kink_level: u64, slope: [f64; 2]) {
-        let Some(t) = self.kernel.kinks.clone() else { return };
+        let Some(t) = &self.kernel.kinks else { return };
         let st = &mut self.st;
         for j in 0..2 {
             let s = slope[j];
@@ -1130,8 +1130,7 @@ impl Isolator {
         }
         if st.kinks_until != 0 {
             for k in st.kinks.iter().filter(|k| k.level > 0 && st.n < k.level + len) {
-                let kind = if k.level == 1 { KinkKind::Level1 } else { KinkKind::Later };
-                t.at(kind, level - k.level as f64, k.slope, &mut o);
+                t.at(KinkKind::at_level(k.level), level - k.level as f64, k.slope, &mut o);
             }
         }
         o
@@ -1522,14 +1521,13 @@ impl Isolator {
         st.n = level;
         // the kinks whose tables end here hand over to the state
         let len = KINK_TABLE_LEN as u64;
-        if self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) && (level == len || (self.st.kinks_until != 0 && level > len)) {
+        if (level == len || (self.st.kinks_until != 0 && level > len)) && self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) {
             if level == len {
                 self.inject_kink(KinkKind::Start, 0, self.st.start_slope);
             }
             for k in self.st.kinks {
                 if k.level > 0 && k.level + len == level {
-                    let kind = if k.level == 1 { KinkKind::Level1 } else { KinkKind::Later };
-                    self.inject_kink(kind, k.level, k.slope);
+                    self.inject_kink(KinkKind::at_level(k.level), k.level, k.slope);
                 }
             }
         }

@@ -36,6 +36,17 @@ pub enum KinkKind {
     Later = 2,
 }
 
+impl KinkKind {
+    /// The kind of a slope jump at grid level `level` >= 1.
+    pub fn at_level(level: u64) -> KinkKind {
+        if level == 1 {
+            KinkKind::Level1
+        } else {
+            KinkKind::Later
+        }
+    }
+}
+
 /// `E` per kind, per level m = 1..=KINK_TABLE_LEN after the kink (index m-1), per sleeve
 /// whose slope jumps: the error of `(F1, F2, y)` for a unit slope jump [N, N, m per m/s].
 #[derive(Debug)]
