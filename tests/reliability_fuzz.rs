@@ -25,7 +25,7 @@
 //!   freed and the bytes allocated on the test thread are back to where they were (a counting
 //!   global allocator), so nothing leaked and nothing was left unfreed.
 //!
-//! `FUZZ_CASES` (default 20000, about 85 s at opt-level 3 on the 2-core CI machine: most cases draw their own parameters, and the first instance of a bushing builds its kink tables, ~4 ms here), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
+//! `FUZZ_CASES` (default 20000, about 280 s in a clean-clone .ci/run on the 2-core machine (21 s for the first 5000): most cases draw their own parameters, and the first instance of a bushing builds its kink tables, ~4 ms here), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
 //! calls per case, default 150). A failure prints the seed of the case, which reproduces it
 //! with `FUZZ_SEED=<seed> FUZZ_CASES=1`.
 
