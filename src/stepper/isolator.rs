@@ -456,6 +456,28 @@ struct Level {
     kx: [f64; 2],
 }
 
+/// The coefficients of a level once the start-up is over (level > CORRECTION_LEN, no kink
+/// correction active): then `W_i`, `A` and the factor of the mass equation no longer depend
+/// on the level, so [`Isolator::solve_late`] is [`Isolator::solve_level`] with them computed
+/// once per grid (`set_grid`) instead of per step. Derived from parameters and grid, never
+/// serialized.
+#[derive(Clone, Copy, Debug, Default)]
+struct LateLevel {
+    /// springs `k_i`
+    k: [f64; 2],
+    /// `W_i = c_i h^{-a_i} omega_{i,0}`
+    w_unknown: [f64; 2],
+    /// `h^2 / 12`
+    h2: f64,
+    /// `1 / (m + (h^2/12) A)`, `A = sum_i k_i + W_i`
+    inv_den: f64,
+    /// `dy/dx_i`, `k_i + W_i` of every late level (see [`Level`])
+    dydx: [f64; 2],
+    kal: [f64; 2],
+    /// [`Isolator::input_limit`]
+    input_limit: f64,
+}
+
 /// The serializable part of an [`Isolator`].
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct IsolatorState {
@@ -726,11 +748,13 @@ pub struct Isolator {
     /// which of the two belongs to `st.interval` (rebuilt from it on restore); the buffers
     /// are reused, so no interval allocates once they have their size
     resp_kind: RespKind,
+    /// the level coefficients after the start-up (from parameters and grid)
+    late: LateLevel,
 }
 
 impl Clone for Isolator {
     fn clone(&self) -> Self {
-        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), steady: self.steady.clone(), own: self.own.clone(), resp_kind: self.resp_kind }
+        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), steady: self.steady.clone(), own: self.own.clone(), resp_kind: self.resp_kind, late: self.late }
     }
     /// Reuses the history buffers (no allocation for a rollback into an existing copy).
     fn clone_from(&mut self, src: &Self) {
@@ -741,6 +765,7 @@ impl Clone for Isolator {
         self.steady.clone_from(&src.steady);
         self.own.clone_from(&src.own);
         self.resp_kind = src.resp_kind;
+        self.late = src.late;
     }
 }
 
@@ -778,7 +803,9 @@ impl TryFrom<IsolatorState> for Isolator {
             steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             resp_kind: RespKind::None,
+            late: LateLevel::default(),
         };
+        iso.late = iso.late_level();
         if let Some(iv) = iso.st.interval {
             iso.response_for(&iv);
         }
@@ -998,7 +1025,9 @@ impl Isolator {
             steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
             resp_kind: RespKind::None,
+            late: LateLevel::default(),
         };
+        let iso = Isolator { late: iso.late_level(), ..iso };
         // the same bound as every step's inputs: the initial forces stay far from overflow
         let lim = iso.input_limit();
         for (name, v) in [("x1", x1), ("x2", x2)] {
@@ -1014,9 +1043,7 @@ impl Isolator {
     /// (`1e280 / (k1 + k2 + 10 sum_i c_i h^{-a_i} + m / h^2)`; physically irrelevant, it
     /// keeps a finite but absurd input from turning the state into inf/NaN).
     pub fn input_limit(&self) -> f64 {
-        let st = &self.st;
-        let p = &st.params;
-        1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h))
+        self.late.input_limit
     }
 
     /// Current time [s].
@@ -1281,6 +1308,9 @@ impl Isolator {
     #[inline]
     fn solve(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
+        if st.n >= CORRECTION_LEN as u64 && st.n >= st.kinks_until {
+            return self.solve_late(x);
+        }
         let memory = st.settings.memory;
         let ctx = LevelContext {
             history: [st.mem[0].history(&self.kernel.el[0], memory), st.mem[1].history(&self.kernel.el[1], memory)],
@@ -1931,6 +1961,49 @@ impl Isolator {
         let p = &self.st.params;
         self.st.h = h;
         self.st.ch = [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)];
+        self.late = self.late_level();
+    }
+
+    /// The coefficients of [`LateLevel`] for the current grid: `solve_level`'s for a level
+    /// past the start-up, with no kink correction.
+    fn late_level(&self) -> LateLevel {
+        let st = &self.st;
+        let p = &st.params;
+        let k = [spring(p, 0), spring(p, 1)];
+        let w_unknown = [st.ch[0] * self.kernel.el[0].w[0], st.ch[1] * self.kernel.el[1].w[0]];
+        let slope = k[0] + w_unknown[0] + k[1] + w_unknown[1];
+        let h2 = st.h * st.h / 12.0;
+        let den = p.m + h2 * slope;
+        let kal = [p.k1 + w_unknown[0], p.k2 + w_unknown[1]];
+        LateLevel {
+            k,
+            w_unknown,
+            h2,
+            inv_den: 1.0 / den,
+            dydx: [h2 * kal[0] / den, h2 * kal[1] / den],
+            kal,
+            input_limit: 1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h)),
+        }
+    }
+
+    /// [`Isolator::solve_level`] for the next level when it is late (see [`LateLevel`]):
+    /// the same equations with the level's constant coefficients.
+    #[inline]
+    fn solve_late(&self, x: [f64; 2]) -> Level {
+        let st = &self.st;
+        let c = &self.late;
+        let memory = st.settings.memory;
+        let mut offset = 0.0;
+        let mut known = [0.0; 2];
+        for i in 0..2 {
+            known[i] = st.ch[i] * st.mem[i].history(&self.kernel.el[i], memory);
+            offset += -c.k[i] * x[i] - c.w_unknown[i] * (x[i] + st.u0[i]) + known[i];
+        }
+        let m = st.params.m;
+        let y = (2.0 * m * st.y[0] - m * st.y[1] - c.h2 * (offset + 10.0 * st.f[0] + st.f[1])) * c.inv_den;
+        let v = [y - x[0] - st.u0[0], y - x[1] - st.u0[1]];
+        let force = [c.k[0] * (y - x[0]) + c.w_unknown[0] * v[0] + known[0], c.k[1] * (y - x[1]) + c.w_unknown[1] * v[1] + known[1]];
+        Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }
 
     /// Time of grid level n.
