@@ -25,7 +25,7 @@
 //!   freed and the bytes allocated on the test thread are back to where they were (a counting
 //!   global allocator), so nothing leaked and nothing was left unfreed.
 //!
-//! `FUZZ_CASES` (default 20000, about 280 s in a clean-clone .ci/run on the 2-core machine (21 s for the first 5000): most cases draw their own parameters, and the first instance of a bushing builds its kink tables, ~4 ms here), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
+//! `FUZZ_CASES` (default 20000, about 90 s on the 2-core machine: most cases draw their own parameters, and the first instance of a bushing builds its kink tables, ~4 ms here; valid steps of more than MAX_FUZZ_INTERNAL_STEPS internal steps are shortened, which took 280 s before), `FUZZ_SEED` (default 0x5EED), `FUZZ_CALLS` (largest number of
 //! calls per case, default 150). A failure prints the seed of the case, which reproduces it
 //! with `FUZZ_SEED=<seed> FUZZ_CASES=1`.
 
@@ -188,6 +188,10 @@ enum Expect {
 /// More internal steps per max_step than this (~1 s of work per 1e-5 s step at 100 ns per
 /// internal step) make a run impractical: the FMU should refuse such parameters.
 const MAX_PRACTICAL_SUBSTEPS: u64 = 10_000_000;
+
+/// Internal steps of one fmi2DoStep above which the fuzzer takes a smaller step (see
+/// `do_step`): its cases stay about a second at most.
+const MAX_FUZZ_INTERNAL_STEPS: f64 = 1e6;
 
 /// Why the FMU refuses a step with valid arguments: the messages of the three cases.
 const STEP_REFUSALS: [&str; 3] = ["design horizon", "must be finite and > 0", "the forces would overflow"];
@@ -606,9 +610,11 @@ impl Ctx {
         // An instance whose parameters need so many internal steps per max_step that one
         // communication step would run for minutes is a defect of the FMU (it should have
         // refused them at fmi2ExitInitializationMode): fail with the reason instead of hanging.
+        let mut internal_step = None;
         if self.slots[k].shadow == State::StepComplete {
             let settings = fractional_isolator::stepper::Settings { max_step: m.max_step, ..Default::default() };
             let q = settings.substeps(&m.params);
+            internal_step = Some(m.max_step / q as f64);
             if q > MAX_PRACTICAL_SUBSTEPS {
                 self.fail(format!(
                     "accepted parameters {:?} with max_step {:e} need {q} internal steps per max_step: a step of 1e-5 s would take ~{:.0} s",
@@ -628,6 +634,19 @@ impl Ctx {
             r.pick(&[1e-5, 1e-5, 2e-5, 3.7e-6, 1e-6, 1e-4, 2.5e-4, 5e-5]) * if r.chance(0.2) { r.range(0.3, 1.0) } else { 1.0 }
         } else {
             r.pick(&[0.0, -0.0, -1e-5, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e5, 1e300, f64::MAX, 5e-324])
+        };
+        // a valid step of more than MAX_FUZZ_INTERNAL_STEPS internal steps (a huge h on an
+        // instance whose max_step or physics allows it: 1e5 s at max_step = 1 s is 3e8
+        // internal steps, half a minute) tests nothing the shorter steps do not: 1e-5 instead
+        // (steps past the design horizon stay: their refusal is tested)
+        let span_end = if m.horizon > 0.0 {
+            m.start_time + m.horizon
+        } else {
+            stop.unwrap_or(m.start_time + fractional_isolator::stepper::Settings::default().horizon_steps * m.max_step)
+        };
+        let h = match internal_step {
+            Some(hi) if h.is_finite() && h / hi > MAX_FUZZ_INTERNAL_STEPS && time + h <= span_end => 1e-5,
+            _ => h,
         };
         let t_ok = t.is_finite() && (t - time).abs() <= time_tol(time);
         let h_ok = h.is_finite() && h > 0.0;
