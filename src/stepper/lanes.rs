@@ -1,25 +1,61 @@
 //! The two hot loops of the stepper (a dot product and the far-history recursion) with a
-//! fixed number of partial sums, and their dispatch to the widest vectors the CPU has.
-//! The arithmetic (lanes, order, no FMA) is the same at every width, so results are the same
-//! bits on every x86_64 machine.
+//! fixed order of partial sums, and their dispatch to the widest vectors the CPU has.
+//! The arithmetic (lanes, chains, order, no FMA) is the same at every width, so results are
+//! the same bits on every x86_64 machine (tested below against the portable code).
+//!
+//! Order: the data is cut into chunks of LANES values; chunk j is added lane by lane to
+//! accumulator `j % CHAINS` (CHAINS independent dependency chains, so consecutive adds do
+//! not wait on each other's latency); the accumulators are combined as
+//! `(acc0 + acc1) + (acc2 + acc3)` lane by lane, and the LANES lanes as a tree,
+//! `((l0 + l4) + (l2 + l6)) + ((l1 + l5) + (l3 + l7))` (the order of a vector reduction:
+//! halves added). Both sums sit on the dependency chain from one internal step to the next
+//! (the history of the next level needs them), so their latency is the step's: 3 + 2 + 3
+//! dependent adds for the 64-value window instead of 8 + 7 with one accumulator and a
+//! sequential reduction.
 
 /// Lanes of the partial sums below: fixed, so results are the same bits on every run.
 pub const LANES: usize = 8;
+/// Independent accumulators (see the module doc).
+const CHAINS: usize = 4;
 
-/// `sum a_i b_i` with LANES independent partial sums (vectorizes; fixed summation order, so
-/// the AVX2 and the baseline builds give the same bits: no FMA contraction). The length is a
-/// multiple of LANES (RECENT is).
+/// The lane-by-lane combination of the accumulators and the tree over the lanes.
 #[inline(always)]
-fn dot_body(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; LANES];
-    for (xa, xb) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
-        let xa: &[f64; LANES] = xa.try_into().unwrap();
-        let xb: &[f64; LANES] = xb.try_into().unwrap();
+fn reduce(acc: &[[f64; LANES]; CHAINS]) -> f64 {
+    const _: () = assert!(LANES == 8 && CHAINS == 4);
+    let mut s = [0.0; LANES];
+    for l in 0..LANES {
+        s[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]);
+    }
+    let q = [s[0] + s[4], s[1] + s[5], s[2] + s[6], s[3] + s[7]];
+    (q[0] + q[2]) + (q[1] + q[3])
+}
+
+/// `sum a_i b_i` in the order of the module doc (portable code). The length is a multiple of
+/// LANES (RECENT is).
+fn dot_base(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [[0.0; LANES]; CHAINS];
+    for (j, (xa, xb)) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)).enumerate() {
+        let acc = &mut acc[j % CHAINS];
         for l in 0..LANES {
             acc[l] += xa[l] * xb[l];
         }
     }
-    acc.iter().sum::<f64>()
+    reduce(&acc)
+}
+
+/// Far-history recursion `N_k <- N_k + (v - d_k N_k)` and the new sum `sum_k c_k N_k`
+/// (portable code). The length is a multiple of LANES (the mode tables are padded with
+/// inert modes d = 1, c = 0).
+fn update_modes_base(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+    let mut acc = [[0.0; LANES]; CHAINS];
+    for (j, ((nk, dk), ck)) in modes.chunks_exact_mut(LANES).zip(d.chunks_exact(LANES)).zip(c.chunks_exact(LANES)).enumerate() {
+        let acc = &mut acc[j % CHAINS];
+        for l in 0..LANES {
+            nk[l] += v - dk[l] * nk[l];
+            acc[l] += ck[l] * nk[l];
+        }
+    }
+    reduce(&acc)
 }
 
 /// Vector width the CPU offers for the two hot loops; the arithmetic (lanes, order, no FMA)
@@ -45,52 +81,157 @@ pub fn detect_simd() -> Simd {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
-    dot_body(a, b)
-}
+mod x86 {
+    //! The module doc's order with 512-bit vectors (one per chunk) and 256-bit vectors (two
+    //! per chunk: lanes 0-3 and 4-7). SAFETY of every function: the caller has checked the
+    //! CPU feature (`detect_simd`), the slices have equal lengths that are multiples of
+    //! LANES (asserted in `dot` / `update_modes`), and every load and store is unaligned
+    //! within them.
+    use super::LANES;
+    use std::arch::x86_64::*;
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn dot_avx512(a: &[f64], b: &[f64]) -> f64 {
-    dot_body(a, b)
-}
+    /// Chunks `0..n` in groups of 4 (chunk j to accumulator j % 4) with `body(acc, j)`; the
+    /// accumulators stay in registers (named, not indexed).
+    macro_rules! chains {
+        ($n:expr, $zero:expr, |$acc:ident, $j:ident| $body:expr) => {{
+            let n = $n;
+            let (mut a0, mut a1, mut a2, mut a3) = ($zero, $zero, $zero, $zero);
+            let mut j0 = 0;
+            while j0 + 4 <= n {
+                a0 = { let $acc = a0; let $j = j0; $body };
+                a1 = { let $acc = a1; let $j = j0 + 1; $body };
+                a2 = { let $acc = a2; let $j = j0 + 2; $body };
+                a3 = { let $acc = a3; let $j = j0 + 3; $body };
+                j0 += 4;
+            }
+            if j0 < n {
+                a0 = { let $acc = a0; let $j = j0; $body };
+            }
+            if j0 + 1 < n {
+                a1 = { let $acc = a1; let $j = j0 + 1; $body };
+            }
+            if j0 + 2 < n {
+                a2 = { let $acc = a2; let $j = j0 + 2; $body };
+            }
+            (a0, a1, a2, a3)
+        }};
+    }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-    update_modes_body(modes, d, c, v)
-}
+    #[target_feature(enable = "avx512f")]
+    fn tree512(s: __m512d) -> f64 {
+        // (l0+l4, l1+l5, l2+l6, l3+l7), then (q0+q2, q1+q3), then their sum
+        let q = _mm256_add_pd(_mm512_castpd512_pd256(s), _mm512_extractf64x4_pd::<1>(s));
+        let r = _mm_add_pd(_mm256_castpd256_pd128(q), _mm256_extractf128_pd::<1>(q));
+        _mm_cvtsd_f64(_mm_add_sd(r, _mm_unpackhi_pd(r, r)))
+    }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn update_modes_avx512(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-    update_modes_body(modes, d, c, v)
-}
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn dot_avx512(a: &[f64], b: &[f64]) -> f64 {
+        let (pa, pb) = (a.as_ptr(), b.as_ptr());
+        // SAFETY: see the module doc
+        let (a0, a1, a2, a3) = chains!(a.len() / LANES, _mm512_setzero_pd(), |acc, j| unsafe {
+            _mm512_add_pd(acc, _mm512_mul_pd(_mm512_loadu_pd(pa.add(j * LANES)), _mm512_loadu_pd(pb.add(j * LANES))))
+        });
+        tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)))
+    }
 
-#[inline]
-pub fn dot(a: &[f64], b: &[f64], simd: Simd) -> f64 {
-    match simd {
-        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => unsafe { dot_avx512(a, b) },
-        // SAFETY: as above.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => unsafe { dot_avx2(a, b) },
-        _ => dot_body(a, b),
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn update_modes_avx512(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
+        let vv = _mm512_set1_pd(v);
+        // SAFETY: see the module doc
+        let (a0, a1, a2, a3) = chains!(modes.len() / LANES, _mm512_setzero_pd(), |acc, j| unsafe {
+            let o = j * LANES;
+            let nk = _mm512_loadu_pd(pm.add(o));
+            let nk = _mm512_add_pd(nk, _mm512_sub_pd(vv, _mm512_mul_pd(_mm512_loadu_pd(pd.add(o)), nk)));
+            _mm512_storeu_pd(pm.add(o), nk);
+            _mm512_add_pd(acc, _mm512_mul_pd(_mm512_loadu_pd(pc.add(o)), nk))
+        });
+        tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)))
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn tree256(lo: __m256d, hi: __m256d) -> f64 {
+        let q = _mm256_add_pd(lo, hi);
+        let r = _mm_add_pd(_mm256_castpd256_pd128(q), _mm256_extractf128_pd::<1>(q));
+        _mm_cvtsd_f64(_mm_add_sd(r, _mm_unpackhi_pd(r, r)))
+    }
+
+    /// Two 256-bit accumulators (lanes 0-3, 4-7) per chain.
+    #[derive(Clone, Copy)]
+    struct Pair(__m256d, __m256d);
+
+    #[target_feature(enable = "avx2")]
+    fn add_pair(x: Pair, y: Pair) -> Pair {
+        Pair(_mm256_add_pd(x.0, y.0), _mm256_add_pd(x.1, y.1))
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
+        let (pa, pb) = (a.as_ptr(), b.as_ptr());
+        let z = Pair(_mm256_setzero_pd(), _mm256_setzero_pd());
+        // SAFETY: see the module doc
+        let (a0, a1, a2, a3) = chains!(a.len() / LANES, z, |acc, j| unsafe {
+            let o = j * LANES;
+            let lo = _mm256_mul_pd(_mm256_loadu_pd(pa.add(o)), _mm256_loadu_pd(pb.add(o)));
+            let hi = _mm256_mul_pd(_mm256_loadu_pd(pa.add(o + 4)), _mm256_loadu_pd(pb.add(o + 4)));
+            add_pair(acc, Pair(lo, hi))
+        });
+        let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+        tree256(s.0, s.1)
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
+        let vv = _mm256_set1_pd(v);
+        let z = Pair(_mm256_setzero_pd(), _mm256_setzero_pd());
+        // SAFETY: see the module doc
+        let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
+            let half = |o: usize| {
+                let nk = _mm256_loadu_pd(pm.add(o));
+                let nk = _mm256_add_pd(nk, _mm256_sub_pd(vv, _mm256_mul_pd(_mm256_loadu_pd(pd.add(o)), nk)));
+                _mm256_storeu_pd(pm.add(o), nk);
+                _mm256_mul_pd(_mm256_loadu_pd(pc.add(o)), nk)
+            };
+            let o = j * LANES;
+            add_pair(acc, Pair(half(o), half(o + 4)))
+        });
+        let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+        tree256(s.0, s.1)
     }
 }
 
+/// `sum a_i b_i` over two slices of the same length, a multiple of LANES.
 #[inline]
-pub fn update_modes(modes: &mut [f64], d: &[f64], c: &[f64], v: f64, simd: Simd) -> f64 {
+pub fn dot(a: &[f64], b: &[f64], simd: Simd) -> f64 {
+    assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
     match simd {
-        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports.
+        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
+        // lengths are checked above.
         #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => unsafe { update_modes_avx512(modes, d, c, v) },
+        Simd::Avx512 => unsafe { x86::dot_avx512(a, b) },
         // SAFETY: as above.
         #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => unsafe { update_modes_avx2(modes, d, c, v) },
-        _ => update_modes_body(modes, d, c, v),
+        Simd::Avx2 => unsafe { x86::dot_avx2(a, b) },
+        _ => dot_base(a, b),
+    }
+}
+
+/// Far-history recursion over the modes (see `update_modes_base`): three slices of the same
+/// length, a multiple of LANES.
+#[inline]
+pub fn update_modes(modes: &mut [f64], d: &[f64], c: &[f64], v: f64, simd: Simd) -> f64 {
+    assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+    match simd {
+        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
+        // lengths are checked above.
+        #[cfg(target_arch = "x86_64")]
+        Simd::Avx512 => unsafe { x86::update_modes_avx512(modes, d, c, v) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Simd::Avx2 => unsafe { x86::update_modes_avx2(modes, d, c, v) },
+        _ => update_modes_base(modes, d, c, v),
     }
 }
 
@@ -113,20 +254,52 @@ pub fn full_sum(w: &[f64], v: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + s
 }
 
-/// Far-history recursion `N_k <- N_k + (v - d_k N_k)` and the new sum `sum_k c_k N_k`. The
-/// length is a multiple of LANES (the mode tables are padded with inert modes d = 1, c = 0).
-#[inline(always)]
-fn update_modes_body(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-    let mut acc = [0.0; LANES];
-    for ((nk, dk), ck) in modes.chunks_exact_mut(LANES).zip(d.chunks_exact(LANES)).zip(c.chunks_exact(LANES)) {
-        let nk: &mut [f64; LANES] = nk.try_into().unwrap();
-        let dk: &[f64; LANES] = dk.try_into().unwrap();
-        let ck: &[f64; LANES] = ck.try_into().unwrap();
-        for l in 0..LANES {
-            nk[l] += v - dk[l] * nk[l];
-            acc[l] += ck[l] * nk[l];
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values of every magnitude and sign, so that a different order of the adds would show
+    /// in the last bits.
+    fn data(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+                (u - 0.5) * 10f64.powi(((s >> 3) % 9) as i32 - 4)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_width_gives_the_bits_of_the_portable_code() {
+        let widths: Vec<Simd> = match detect_simd() {
+            Simd::Avx512 => vec![Simd::Avx512, Simd::Avx2],
+            Simd::Avx2 => vec![Simd::Avx2],
+            Simd::Base => vec![],
+        };
+        assert!(!widths.is_empty() || !cfg!(target_arch = "x86_64"), "an x86_64 machine without AVX2: the vector paths are not tested here");
+        // window lengths and mode counts of the stepper (multiples of LANES, 1 to 13 chunks)
+        for n in (1..=13).map(|k| k * LANES) {
+            let (a, b) = (data(n, 1 + n as u64), data(n, 99 + n as u64));
+            let d: Vec<f64> = data(n, 7 + n as u64).iter().map(|x| x.abs().min(1.0)).collect();
+            let base = dot_base(&a, &b);
+            let mut m0 = a.clone();
+            let f0 = update_modes_base(&mut m0, &d, &b, 0.37);
+            for &w in &widths {
+                assert_eq!(dot(&a, &b, w).to_bits(), base.to_bits(), "dot, {n} values, {w:?}");
+                let mut m = a.clone();
+                let f = update_modes(&mut m, &d, &b, 0.37, w);
+                assert_eq!(f.to_bits(), f0.to_bits(), "update_modes sum, {n} modes, {w:?}");
+                assert!(m.iter().zip(&m0).all(|(x, y)| x.to_bits() == y.to_bits()), "update_modes modes, {n}, {w:?}");
+            }
+            // and the order is the module doc's, written out for 2 chunks: chains 0 and 1
+            if n == 2 * LANES {
+                let p: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x * y).collect();
+                let s: Vec<f64> = (0..LANES).map(|l| (p[l] + p[LANES + l]) + (0.0 + 0.0)).collect();
+                let want = ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]));
+                assert_eq!(base.to_bits(), want.to_bits());
+            }
         }
     }
-    acc.iter().sum::<f64>()
 }
-
