@@ -390,6 +390,17 @@ impl ElementMemory {
         }
     }
 
+    /// [`ElementMemory::push`] of a level after the second with the compressed memory.
+    #[inline(always)]
+    fn push_late(&mut self, k: &ElementKernel, v: f64) {
+        let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
+        let dropped = self.ring[head]; // v_{n-L}
+        self.ring[head] = v;
+        self.ring[head + RECENT] = v;
+        self.head = head;
+        self.far = update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped, k.simd);
+    }
+
     /// Appends v_n (level n = committed + 1).
     fn push(&mut self, k: &ElementKernel, memory: Memory, v: f64, level: u64) {
         if level <= 2 {
@@ -1537,6 +1548,18 @@ impl Isolator {
 
     fn commit(&mut self, l: Level) {
         let level = self.st.n + 1;
+        if self.is_late() {
+            // what `advance_late` does for one level
+            let [m0, m1] = &mut self.st.mem;
+            m0.push_late(&self.kernel.el[0], l.v[0]);
+            m1.push_late(&self.kernel.el[1], l.v[1]);
+            let st = &mut self.st;
+            st.y = [l.y, st.y[0]];
+            st.f = [l.out.f1 + l.out.f2, st.f[0]];
+            st.outs = [st.outs[1], st.outs[2], l.out];
+            st.n = level;
+            return;
+        }
         for i in 0..2 {
             let memory = self.st.settings.memory;
             self.st.mem[i].push(&self.kernel.el[i], memory, l.v[i], level);
@@ -1986,6 +2009,54 @@ impl Isolator {
         }
     }
 
+    /// The next level is late (see [`LateLevel`]), and so is every level after it until the
+    /// next kink (kinks are registered only at the start of a communication step), with the
+    /// compressed memory.
+    #[inline]
+    fn is_late(&self) -> bool {
+        let st = &self.st;
+        st.n >= CORRECTION_LEN as u64 && st.n >= st.kinks_until && st.settings.memory == Memory::Compressed
+    }
+
+    /// Solves and commits the late levels `n+1 ..= last` with the inputs `xin(t)` at their
+    /// times: [`Isolator::solve_late`] and [`Isolator::commit`] with what a late level does not
+    /// need left out (no starting values, no kink table ends there: every kink is older than
+    /// CORRECTION_LEN levels), the two-step state in registers.
+    fn advance_late(&mut self, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
+        debug_assert!(self.is_late());
+        let (t0, h) = (self.st.t0, self.st.h);
+        let c = self.late;
+        let m = self.st.params.m;
+        let u0 = self.st.u0;
+        let ch = self.st.ch;
+        let (mut y, mut f) = (self.st.y, self.st.f);
+        let mut outs = self.st.outs;
+        let [k0, k1] = &self.kernel.el;
+        let (k0, k1) = (&**k0, &**k1);
+        let [m0, m1] = &mut self.st.mem;
+        let mut n = self.st.n;
+        while n < last {
+            let x = xin(t0 + (n + 1) as f64 * h);
+            let known = [ch[0] * m0.history(k0, Memory::Compressed), ch[1] * m1.history(k1, Memory::Compressed)];
+            let mut offset = 0.0;
+            for i in 0..2 {
+                offset += -c.k[i] * x[i] - c.w_unknown[i] * (x[i] + u0[i]) + known[i];
+            }
+            let yn = (2.0 * m * y[0] - m * y[1] - c.h2 * (offset + 10.0 * f[0] + f[1])) * c.inv_den;
+            let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
+            let f1 = c.k[0] * (yn - x[0]) + c.w_unknown[0] * v[0] + known[0];
+            let f2 = c.k[1] * (yn - x[1]) + c.w_unknown[1] * v[1] + known[1];
+            m0.push_late(k0, v[0]);
+            m1.push_late(k1, v[1]);
+            y = [yn, y[0]];
+            f = [f1 + f2, f[0]];
+            outs = [outs[1], outs[2], Outputs { f1, f2, y: yn }];
+            n += 1;
+        }
+        let st = &mut self.st;
+        (st.y, st.f, st.outs, st.n) = (y, f, outs, n);
+    }
+
     /// [`Isolator::solve_level`] for the next level when it is late (see [`LateLevel`]):
     /// the same equations with the level's constant coefficients.
     #[inline]
@@ -2101,6 +2172,12 @@ impl Isolator {
         let on_grid = t_end - self.grid_time(n_end) <= tol;
         let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
         while self.st.n < last_commit {
+            if self.is_late() {
+                // the run of late levels: solve and commit without the start-up, kink and
+                // memory-mode branches (`advance_late`)
+                self.advance_late(last_commit, &xin);
+                break;
+            }
             let lvl = self.solve(xin(self.grid_time(self.st.n + 1)));
             self.commit(lvl);
         }
