@@ -61,9 +61,14 @@ pub fn bdf_order(alpha: f64) -> usize {
 }
 /// Number of exact recent weights `L`. The far-history modes start at lag L+1: their
 /// highest rate is `SOE_HIGH_EXPONENT/(L+1)`, so a smaller L needs more modes for the fast
-/// part of the kernel and a larger one a longer dot product; 64 balances the two (64 MACs vs
-/// 70 modes per element at the default horizon) and is a whole number of vector lanes.
-pub const RECENT: usize = 64;
+/// part of the kernel and a larger one a longer dot product. The branch-cut form of the
+/// weights behind the modes (`soe.rs`) drops an `O(R^{-j})` part, `R` = 1.78 for BDF4, so L
+/// must keep `R^{-(L+1)}` below the modes' own ~3e-9: at L = 32 it is 5.6e-9 and the
+/// accuracy tests move (preloaded sine 4.5e-9 -> 2.6e-8 of peak), at L = 40 it is 5e-11 and
+/// they do not (4th digit). 40 against 64: 71 instead of 70 modes (both 9 vectors of
+/// LANES) and 5 vectors in the dot product instead of 8, 70 -> 62 ns per internal step.
+/// A whole number of vector lanes.
+pub const RECENT: usize = 40;
 const _: () = assert!(RECENT.is_multiple_of(LANES));
 /// Number of levels over which the starting-weight and kink corrections of the convolution
 /// quadrature are applied: they decay like `n^{-1-a}` (at n = 1024 to ~1e-3 of the first);

@@ -72,6 +72,7 @@ pub fn far_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stepper::isolator::RECENT;
     use crate::stepper::weights::weights;
 
     fn check(a: f64, order: usize, recent: usize, horizon: f64, nmax: usize) -> f64 {
@@ -90,8 +91,8 @@ mod tests {
     fn soe_matches_recursive_weights() {
         // (a, BDF order, measured today): asserted at 3x
         for &(a, p, today) in &[(0.15, 4, 6.8e-10), (0.3, 4, 1.1e-9), (0.075, 4, 7.7e-10), (0.15, 3, 6.8e-10), (0.9, 4, 4.8e-9), (0.5, 2, 1.7e-9)] {
-            let e = check(a, p, 64, 1e9, 1_000_000);
-            eprintln!("a={a} p={p}: modes {} max rel err {e:e}", far_modes(a, p, 64, 1e9).len());
+            let e = check(a, p, RECENT, 1e9, 1_000_000);
+            eprintln!("a={a} p={p}: modes {} max rel err {e:e}", far_modes(a, p, RECENT, 1e9).len());
             assert!(e < 3.0 * today, "a={a} p={p}: {e:e}");
         }
     }
