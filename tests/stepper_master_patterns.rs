@@ -101,19 +101,20 @@ fn rounded_points_keep_the_regular_grid_and_accuracy() {
 #[test]
 fn substeps_lose_nothing_against_one_step_per_point() {
     // (case, H, order) -> measured (max_step 1e-5, max_step = H); asserted: the sub-stepped run
-    // at most the one-step run and at most 3x today's value. Before: 5.1e-4 / 1.0e-2 at
-    // H = 1e-4 (step-like / 550 Hz, order 1), unchanged by the max_step = H figures.
+    // at most the one-step run and at most 3x today's value. Before the end-slope term of the
+    // input model (the end value only): 4.97e-6 / 1.03e-7 step-like, 5.89e-4 / 3.03e-5 550 Hz
+    // at H = 1e-4 (order 1 / 1+2); before the interval correction: 5.1e-4 / 1.0e-2 (order 1).
     let table: [(usize, f64, usize, f64, f64); 8] = [
-        (0, 1e-4, 1, 4.97e-6, 1.28e-4),
-        (0, 1e-4, 2, 1.03e-7, 1.28e-4),
-        (0, 1e-3, 1, 6.31e-3, 9.02e-3),
-        (0, 1e-3, 2, 5.04e-4, 4.58e-3),
-        (1, 1e-4, 1, 5.89e-4, 8.71e-4),
-        (1, 1e-4, 2, 3.03e-5, 8.71e-4),
+        (0, 1e-4, 1, 1.07e-6, 6.21e-5),
+        (0, 1e-4, 2, 8.17e-8, 6.21e-5),
+        (0, 1e-3, 1, 6.31e-3, 6.36e-3),
+        (0, 1e-3, 2, 5.04e-4, 8.80e-4),
+        (1, 1e-4, 1, 1.53e-5, 8.67e-4),
+        (1, 1e-4, 2, 9.49e-7, 8.67e-4),
         // 550 Hz at H = 1e-3: 1.8 points per period, beyond what samples can carry (both runs
-        // are off by 20-45 % of the peak): only today's value is guarded
-        (1, 1e-3, 1, 4.39e-1, 4.26e-1),
-        (1, 1e-3, 2, 2.54e-1, 1.92e-1),
+        // are off by 7-22 % of the peak): only today's value is guarded
+        (1, 1e-3, 1, 1.78e-1, 2.21e-1),
+        (1, 1e-3, 2, 7.32e-2, 7.57e-2),
     ];
     let cases = accuracy_cases();
     for &(ci, hc, order, m_sub, m_one) in &table {

@@ -572,15 +572,26 @@ struct IntervalResponse {
     /// what it was computed for: number of levels, exponent of the input shape, and (for
     /// intervals after the start-up, which all have the same response) None, else n_start
     key: (usize, i32, Option<u64>),
-    /// per level j and input c: change of v_i (element i), of y, of f = F1 + F2 and of F_i
-    dv: Vec<[[f64; 2]; 2]>,
-    dy: Vec<[f64; 2]>,
-    df: Vec<[f64; 2]>,
-    dfo: Vec<[[f64; 2]; 2]>,
+    /// per level j and source c (`SOURCES`): change of v_i (element i), of y, of f = F1 + F2
+    /// and of F_i
+    dv: Vec<[[f64; SOURCES]; 2]>,
+    dy: Vec<[f64; SOURCES]>,
+    df: Vec<[f64; SOURCES]>,
+    dfo: Vec<[[f64; SOURCES]; 2]>,
     /// for intervals longer than the exact recent window: change of the far-history modes
     /// (per element, per mode, per input) and of their sum `far`
-    dmodes: [Vec<[f64; 2]>; 2],
-    dfar: [[f64; 2]; 2],
+    dmodes: [Vec<[f64; SOURCES]>; 2],
+    dfar: [[f64; SOURCES]; 2],
+}
+
+/// Sources of an interval's response (see [`Isolator::interval_response`]): c = 0, 1 the
+/// mismatch `e_i` of the end value of input i, c = 2, 3 the mismatch `g_i` of its end slope.
+const SOURCES: usize = 4;
+
+/// `sum_c r_c s_c` over the sources `s = (e_1, e_2, g_1, g_2)`.
+#[inline]
+fn comb_sources(r: &[f64; SOURCES], e: [f64; 2], g: [f64; 2]) -> f64 {
+    (r[0] * e[0] + r[1] * e[1]) + (r[2] * g[0] + r[3] * g[1])
 }
 
 /// Levels of interval response held from the start (communication steps of up to this many
@@ -624,6 +635,15 @@ enum RespKind {
     None,
     Steady,
     Own,
+}
+
+/// What [`Isolator::slope_jumps`] finds at a node.
+struct SlopeJumps {
+    /// the master's slope minus the input model's end slope, per input
+    jumps: [f64; 2],
+    /// the jumps that are kinks (zero for the others)
+    kink: [f64; 2],
+    any: bool,
 }
 
 /// A kink of the inputs at a grid node after the start: the master's slope for the step
@@ -1193,7 +1213,8 @@ impl Isolator {
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
     fn outputs_with_raw(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
-            return if p.x == x { p.out } else { self.pending_with(p, x).out };
+            // the master's end slope is not known before its next step: g = 0 until then
+            return if p.x == x { p.out } else { self.pending_with(p, x, [0.0; 2]).out };
         }
         let d = [x[0] - self.st.x_now[0], x[1] - self.st.x_now[1]];
         if let Some((prov, s)) = &self.st.between {
@@ -1267,7 +1288,7 @@ impl Isolator {
         let st = &self.st;
         let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
         let (next, u_rel) = match (&st.pending, &st.between) {
-            (Some(p), _) => (Some(self.pending_with(p, x).out), 1.0),
+            (Some(p), _) => (Some(self.pending_with(p, x, [0.0; 2]).out), 1.0),
             (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
             _ => (None, 0.0),
         };
@@ -1346,6 +1367,60 @@ impl Isolator {
         self.solve_level(st.n + 1, x, &ctx)
     }
 
+    /// The slope jumps of the master's sample `sample` at the node `t_b` of level `n` against
+    /// the input model of the step that led there, and which of them are kinks (see
+    /// [`Isolator::detect_kink`]); `None` off the grid, at t0 or without a step before.
+    fn slope_jumps(&self, t_b: f64, sample: &Input, n: u64) -> Option<SlopeJumps> {
+        let (t_a, prev) = self.st.last_input?;
+        let node = self.grid_time(n);
+        if n == 0 || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
+            return None;
+        }
+        let hc = t_b - t_a;
+        let inv_hc = 1.0 / hc;
+        let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
+        let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false };
+        let prev_jump = self.st.prev_jump;
+        for i in 0..2 {
+            let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
+            let e = sample.x[i] - taylor;
+            let left = prev.dx[i] + hc * prev.ddx[i] + q * e * inv_hc;
+            let jump = sample.dx[i] - left;
+            let change = (sample.dx[i] - prev.dx[i]).abs();
+            out.jumps[i] = jump;
+            // at the first node the jump before is the kink at t0 itself (handled by the
+            // start-up weights): there a kink is a jump of at least half the slope
+            let outlier = match prev_jump {
+                Some(pj) => jump.abs() >= KINK_OUTLIER * pj[i].abs(),
+                None => n == 1 && jump.abs() >= 0.5 * prev.dx[i].abs().max(sample.dx[i].abs()),
+            };
+            let sharp = jump.abs() >= KINK_SLOPE_FRACTION * prev.dx[i].abs().max(sample.dx[i].abs());
+            if jump != 0.0
+                && outlier
+                && sharp
+                && jump.abs() >= KINK_SLOPE_RATIO * change
+                && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE)
+            {
+                out.kink[i] = jump;
+                out.any = true;
+            }
+        }
+        Some(out)
+    }
+
+    /// The end-slope mismatch `g_i` of the pending interval (its input model's slope at the
+    /// node against the master's slope, `found` by `slope_jumps`), for the inputs without a
+    /// kink there; zero when the last step was not an interval of several levels.
+    fn end_slope_mismatch(&self, found: &Option<SlopeJumps>) -> [f64; 2] {
+        if self.st.interval.is_none() || self.resp().is_none() {
+            return [0.0; 2];
+        }
+        match found {
+            Some(j) => [0, 1].map(|i| if j.kink[i] != 0.0 { 0.0 } else { j.jumps[i] }),
+            None => [0.0; 2],
+        }
+    }
+
     /// Registers a kink at the current node when the master's slope for the step starting
     /// now differs from the slope its input model had on the way in (see [`Kink`]). The
     /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
@@ -1356,43 +1431,8 @@ impl Isolator {
     /// every point) has a jump of `x'' H` at every node, `omega H` of the slope for a sine:
     /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
     /// times the jump at the node before.
-    fn detect_kink(&mut self, t_b: f64, sample: &Input) {
-        let Some((t_a, prev)) = self.st.last_input else { return };
-        let node = self.grid_time(self.st.n);
-        if self.st.n == 0 || self.st.pending.is_some() || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
-            return;
-        }
-        let hc = t_b - t_a;
-        let inv_hc = 1.0 / hc;
-        let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
-        let mut slope = [0.0; 2];
-        let mut any = false;
-        let mut jumps = [0.0; 2];
-        let prev_jump = self.st.prev_jump;
-        for i in 0..2 {
-            let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
-            let e = sample.x[i] - taylor;
-            let left = prev.dx[i] + hc * prev.ddx[i] + q * e * inv_hc;
-            let jump = sample.dx[i] - left;
-            let change = (sample.dx[i] - prev.dx[i]).abs();
-            jumps[i] = jump;
-            // at the first node the jump before is the kink at t0 itself (handled by the
-            // start-up weights): there a kink is a jump of at least half the slope
-            let outlier = match prev_jump {
-                Some(pj) => jump.abs() >= KINK_OUTLIER * pj[i].abs(),
-                None => self.st.n == 1 && jump.abs() >= 0.5 * prev.dx[i].abs().max(sample.dx[i].abs()),
-            };
-            let sharp = jump.abs() >= KINK_SLOPE_FRACTION * prev.dx[i].abs().max(sample.dx[i].abs());
-            if jump != 0.0
-                && outlier
-                && sharp
-                && jump.abs() >= KINK_SLOPE_RATIO * change
-                && jump.abs() * hc > KINK_MIN_REL * (sample.x[i].abs() + prev.x[i].abs() + f64::MIN_POSITIVE)
-            {
-                slope[i] = jump;
-                any = true;
-            }
-        }
+    fn detect_kink(&mut self, found: Option<SlopeJumps>) {
+        let Some(SlopeJumps { jumps, kink: slope, any }) = found else { return };
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
@@ -1592,25 +1632,31 @@ impl Isolator {
     }
 
     /// The response of the levels of the communication interval just solved (levels
-    /// `n_start+1 ..= n+1`, the last one pending) to the master's value at its end.
+    /// `n_start+1 ..= n+1`, the last one pending) to the master's value and slope at its end.
     ///
     /// Input model: over `[t_a, t_b]` (`H = t_b - t_a`, `s = (t - t_a)/H`) the inputs are the
     /// Taylor polynomial `T(t)` of the sample at `t_a` (value, derivative, and second
-    /// derivative when given) plus `e s^q`, where `e = x(t_b) - T(t_b)` is the mismatch at
-    /// the end and `q` = 2 (order-1 sample: the quadratic through `x_a, x'_a, x_b`) or 3
-    /// (order 2: the cubic through `x_a, x'_a, x''_a, x_b`). The end value is the master's
-    /// own sample, so nothing accumulates; an input that is linear over the interval (a ramp,
-    /// a kink at either end) is represented exactly, and a smooth one to `O(H^{q+1})`, so
-    /// sub-stepping loses nothing against one internal step per point.
+    /// derivative when given) plus `e s^q` plus `g H (s^{q+1} - s^q)`, where
+    /// `e = x(t_b) - T(t_b)` is the mismatch of the value at the end, `q` = 2 (order-1
+    /// sample) or 3 (order 2), and `g = x'(t_b) - (T'(t_b) + q e / H)` the mismatch of the
+    /// slope there (the second term has zero value at both ends and slope 1 at t_b). With
+    /// order 1 this is the cubic Hermite polynomial through `x_a, x'_a, x_b, x'_b`, with
+    /// order 2 the quartic through `x_a, x'_a, x''_a, x_b, x'_b`. The end value and slope are
+    /// the master's own samples, so nothing accumulates; an input that is linear over the
+    /// interval (a ramp, a kink at either end: there `g = 0`, see `end_slope_mismatch`) is
+    /// represented exactly, and a smooth one to `O(H^{q+2})`, so sub-stepping loses nothing
+    /// against one internal step per point. Sources (`SOURCES`): `e_1, e_2, g_1, g_2`.
     ///
-    /// The provisional levels were solved with `e = 0`. The scheme is linear with the history
+    /// The provisional levels were solved with `e = g = 0`; `e` is applied when the master's
+    /// value at t_b is known (the outputs at t_b, `pending_with`), `g` when its slope there is
+    /// (the next step). The scheme is linear with the history
     /// before the interval fixed, so the change of the levels for an input change `dx_j` at
     /// the interval's nodes solves the same recurrences with zero history; for each level j
     /// is [`Isolator::solve_level`] itself (linear without a constant term) applied to the
     /// input change, with a context of the interval's own changes (history sums over them,
     /// their values at levels 1 and 2 and f at level 1 when the interval is the first one,
     /// the two-step state) and `u0 = 0`.
-    /// Solved once per input for `e_c = 1`: O(M^2) per interval of M levels. The interval is
+    /// Solved once per source for a unit mismatch: O(M^2) per interval of M levels. The interval is
     /// shorter than the exact recent window, so the far-history modes have not seen it.
     fn interval_response(&self, iv: &mut IntervalResponse, n_start: u64, m_lv: usize, t_a: f64, q: i32, key: (usize, i32, Option<u64>)) {
         let hc = self.grid_time(n_start + m_lv as u64) - t_a;
@@ -1618,23 +1664,28 @@ impl Isolator {
         iv.key = key;
         for v in [&mut iv.dy, &mut iv.df] {
             v.clear();
-            v.resize(m_lv, [0.0; 2]);
+            v.resize(m_lv, [0.0; SOURCES]);
         }
         for v in [&mut iv.dv, &mut iv.dfo] {
             v.clear();
-            v.resize(m_lv, [[0.0; 2]; 2]);
+            v.resize(m_lv, [[0.0; SOURCES]; 2]);
         }
         iv.dmodes[0].clear();
         iv.dmodes[1].clear();
-        iv.dfar = [[0.0; 2]; 2];
-        for c in 0..2 {
+        iv.dfar = [[0.0; SOURCES]; 2];
+        for c in 0..SOURCES {
             for j in 0..m_lv {
                 let level = n_start + 1 + j as u64;
                 // on a node-aligned interval the position is exact (and so the response the
                 // same bits wherever the interval lies)
                 let s = if key.2.is_none() { (j + 1) as f64 / m_lv as f64 } else { (self.grid_time(level) - t_a) / hc };
                 let mut dx = [0.0; 2];
-                dx[c] = s.powi(q);
+                if c < 2 {
+                    dx[c] = s.powi(q);
+                } else {
+                    // zero value at both ends, end slope 1
+                    dx[c - 2] = hc * (s.powi(q + 1) - s.powi(q));
+                }
                 // the context of level j: changes of the interval's earlier levels, zero before
                 let before = |back: usize| j >= back;
                 let dv_at = |lv: u64, i: usize| if lv > n_start && lv < level { iv.dv[(lv - n_start - 1) as usize][i][c] } else { 0.0 };
@@ -1674,10 +1725,10 @@ impl Isolator {
             for i in 0..2 {
                 let k = &self.kernel.el[i];
                 let mut dm = std::mem::take(&mut iv.dmodes[i]);
-                dm.resize(k.far_d.len(), [0.0; 2]);
+                dm.resize(k.far_d.len(), [0.0; SOURCES]);
                 for (mi, d) in k.far_d.iter().enumerate() {
                     let r = 1.0 - d;
-                    for c in 0..2 {
+                    for c in 0..SOURCES {
                         let mut acc = 0.0;
                         // Horner from the oldest dropped level l = n_start+1 to the newest n_end - L
                         for lv in n_start + 1..=n_end - RECENT as u64 {
@@ -1686,7 +1737,7 @@ impl Isolator {
                         dm[mi][c] = acc;
                     }
                 }
-                for c in 0..2 {
+                for c in 0..SOURCES {
                     iv.dfar[i][c] = k.far_c.iter().zip(&dm).map(|(fc, d)| fc * d[c]).sum();
                 }
                 iv.dmodes[i] = dm;
@@ -1731,14 +1782,14 @@ impl Isolator {
     /// The pending level with the master's value `x` at its time: through the interval's
     /// response when the interval holds several levels, else the level's own affine
     /// dependence on its inputs.
-    fn pending_with(&self, p: &Level, x: [f64; 2]) -> Level {
+    fn pending_with(&self, p: &Level, x: [f64; 2], g: [f64; 2]) -> Level {
         match (&self.st.interval, self.resp()) {
             (Some(iv), Some(iv_resp)) => {
                 // the pending level holds the end value the provisional levels assumed
                 let e = [x[0] - p.x[0], x[1] - p.x[1]];
                 let j = (self.st.n - iv.n_start) as usize;
                 let iv = iv_resp;
-                let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+                let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
                 let dy = comb(&iv.dy[j]);
                 let y = p.y + dy;
                 Level {
@@ -1759,7 +1810,7 @@ impl Isolator {
     /// level is done by `pending_with`): ring of recent values, two-step state, outputs;
     /// `assumed` is the end value the provisional levels were solved with (the pending
     /// level's inputs).
-    fn apply_interval(&mut self, x: [f64; 2], assumed: [f64; 2]) {
+    fn apply_interval(&mut self, x: [f64; 2], assumed: [f64; 2], g: [f64; 2]) {
         let kind = std::mem::replace(&mut self.resp_kind, RespKind::None);
         let Some(rec) = self.st.interval.take() else { return };
         let iv = match kind {
@@ -1768,11 +1819,11 @@ impl Isolator {
             RespKind::Own => &self.own,
         };
         let e = [x[0] - assumed[0], x[1] - assumed[1]];
-        if e == [0.0, 0.0] {
+        if e == [0.0, 0.0] && g == [0.0, 0.0] {
             return;
         }
         let n_start = rec.n_start;
-        let comb = |r: &[f64; 2]| r[0] * e[0] + r[1] * e[1];
+        let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
         let n = self.st.n;
         let idx = |level: u64| (level - n_start - 1) as usize;
         let memory = self.st.settings.memory;
@@ -2156,16 +2207,23 @@ impl Isolator {
             self.st.start_slope = input.dx;
         }
         let n_start = self.st.n + self.st.pending.is_some() as u64;
+        // the master's slope now against the input model's at this node (n_start is the node's
+        // level): kinks, and the end slope of the interval that led here
+        let found = self.slope_jumps(t_start, input, n_start);
         if let Some(p) = self.st.pending.take() {
             // the master's value at this grid node is the input sample of its level (and the
             // end value of the interval that led to it)
-            let lvl = if p.x == input.x { p } else { self.pending_with(&p, input.x) };
-            self.apply_interval(input.x, p.x);
+            // the master's slope now against the end slope of the interval's input model: the
+            // model becomes the Hermite polynomial through both samples, except for an input
+            // with a kink here (its slope change starts the kink correction instead)
+            let g = self.end_slope_mismatch(&found);
+            let lvl = if p.x == input.x && g == [0.0, 0.0] { p } else { self.pending_with(&p, input.x, g) };
+            self.apply_interval(input.x, p.x, g);
             self.commit(lvl);
         }
         self.st.interval = None;
         self.resp_kind = RespKind::None;
-        self.detect_kink(t_start, input);
+        self.detect_kink(found);
         self.st.last_input = Some((t_start, *input));
         let xin = |t: f64| {
             let tau = t - t_start;
