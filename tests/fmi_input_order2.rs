@@ -67,3 +67,43 @@ fn substeps_are_logged_as_a_warning() {
     g.init(0.0, Some(0.01));
     assert!(!g.logged(&["mass integration needs internal steps"]), "{:?}", g.messages());
 }
+
+/// The slope a master sets at a communication point (fmi2SetRealInputDerivatives after the
+/// step, before fmi2GetReal) completes the input model of the step just done (the Hermite
+/// term, `Isolator::outputs_with_slopes`): alpha = 0.8 takes 4 internal steps per 1e-5 s, and
+/// the outputs read after the new sample are exactly the stepper's with that sample; setting
+/// the slope changes them (by the last step's slope term: up to 0.035 N here, on forces of
+/// ~1 kN).
+#[test]
+fn the_slope_set_at_a_point_enters_the_outputs_there() {
+    use fractional_isolator::stepper::{Input, Isolator, Settings};
+    use fractional_isolator::Params;
+    let p = Params { alpha1: 0.8, alpha2: 0.8, ..Params::default() };
+    let f = Fmu::new();
+    assert_eq!(f.setup(0.0, None), fmi2OK);
+    assert_eq!(f.enter(), fmi2OK);
+    assert_eq!(f.set(&[Var::Alpha1, Var::Alpha2], &[0.8, 0.8]), fmi2OK);
+    assert_eq!(f.exit(), fmi2OK, "{:?}", f.messages());
+    let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+    assert_eq!(Settings::default().substeps(&p), 4);
+    let h = 1e-5;
+    let mut worst_change: f64 = 0.0;
+    for k in 0..300 {
+        let t = k as f64 * h;
+        let (x, dx) = step_like(t);
+        assert_eq!(f.set(&[Var::X1], &[x]), fmi2OK);
+        assert_eq!(f.set_der(&[Var::X1], &[dx]), fmi2OK);
+        if k > 0 {
+            // outputs at t with the new sample (value and slope), FMU against stepper
+            let o = f.outputs();
+            let want = iso.outputs_with_slopes([x, 0.0], [Some(dx), None]);
+            assert_eq!([o[0], o[1], o[2]].map(f64::to_bits), [want.f1 + 0.0, want.f2 + 0.0, want.y + 0.0].map(f64::to_bits), "t = {t:e}");
+            let value_only = iso.outputs_with([x, 0.0]);
+            worst_change = worst_change.max((o[0] - value_only.f1).abs() / 1e3);
+        }
+        assert_eq!(f.step(t, h), fmi2OK, "{:?}", f.messages());
+        iso.step_to(t + h, &Input { x: [x, 0.0], dx: [dx, 0.0], ddx: [0.0; 2] }).unwrap();
+    }
+    // measured 3.5e-5 (N per kN); asserted within 10x either way: the slope is used
+    assert!(worst_change > 3.5e-6 && worst_change < 3.5e-4, "{worst_change:e}");
+}

@@ -27,7 +27,8 @@ fn sample(case: &Case, t: f64, order: usize) -> Input {
 
 /// Runs `case` through the communication points `pts` (absolute times, first = start time
 /// `t0`; the case's own time is `t - t0`), the master sending samples of order `order` at each
-/// point and the current sample again before reading the outputs (fmi2SetReal; fmi2GetReal).
+/// point and the current sample (value and slope) again before reading the outputs
+/// (fmi2SetReal, fmi2SetRealInputDerivatives; fmi2GetReal).
 /// Returns the error against the exact reference and the internal steps taken.
 fn run(case: &Case, s: &Settings, pts: &[f64], order: usize) -> (f64, u64) {
     let t0 = pts[0];
@@ -37,7 +38,8 @@ fn run(case: &Case, s: &Settings, pts: &[f64], order: usize) -> (f64, u64) {
     for w in pts.windows(2) {
         let inp = sample(case, w[0] - t0, order);
         iso.step_to(w[1], &inp).unwrap();
-        outs.push(iso.outputs_with(sample(case, w[1] - t0, order).x));
+        let now = sample(case, w[1] - t0, order);
+        outs.push(iso.outputs_with_slopes(now.x, now.dx.map(Some)));
     }
     let rel: Vec<f64> = pts.iter().map(|t| t - t0).collect();
     let ex = exact_responses(&case.params, &case.x1, &case.x2, &rel).unwrap();
@@ -101,20 +103,22 @@ fn rounded_points_keep_the_regular_grid_and_accuracy() {
 #[test]
 fn substeps_lose_nothing_against_one_step_per_point() {
     // (case, H, order) -> measured (max_step 1e-5, max_step = H); asserted: the sub-stepped run
-    // at most the one-step run and at most 3x today's value. Before the end-slope term of the
-    // input model (the end value only): 4.97e-6 / 1.03e-7 step-like, 5.89e-4 / 3.03e-5 550 Hz
-    // at H = 1e-4 (order 1 / 1+2); before the interval correction: 5.1e-4 / 1.0e-2 (order 1).
+    // at most the one-step run and at most 3x today's value. The outputs are read after the
+    // master's sample at the point (value and slope: the slope completes the input model of
+    // the step just done). Before the end-slope term of the input model (the end value only):
+    // 4.97e-6 / 1.03e-7 step-like, 5.89e-4 / 3.03e-5 550 Hz at H = 1e-4 (order 1 / 1+2);
+    // before the interval correction: 5.1e-4 / 1.0e-2 (order 1).
     let table: [(usize, f64, usize, f64, f64); 8] = [
-        (0, 1e-4, 1, 1.07e-6, 6.21e-5),
-        (0, 1e-4, 2, 8.17e-8, 6.21e-5),
-        (0, 1e-3, 1, 6.31e-3, 6.36e-3),
-        (0, 1e-3, 2, 5.04e-4, 8.80e-4),
-        (1, 1e-4, 1, 1.53e-5, 8.67e-4),
-        (1, 1e-4, 2, 9.49e-7, 8.67e-4),
+        (0, 1e-4, 1, 7.53e-8, 6.21e-5),
+        (0, 1e-4, 2, 7.29e-8, 6.21e-5),
+        (0, 1e-3, 1, 2.87e-4, 7.87e-4),
+        (0, 1e-3, 2, 1.61e-5, 8.66e-4),
+        (1, 1e-4, 1, 2.06e-5, 8.67e-4),
+        (1, 1e-4, 2, 7.75e-7, 8.67e-4),
         // 550 Hz at H = 1e-3: 1.8 points per period, beyond what samples can carry (both runs
-        // are off by 7-22 % of the peak): only today's value is guarded
-        (1, 1e-3, 1, 1.78e-1, 2.21e-1),
-        (1, 1e-3, 2, 7.32e-2, 7.57e-2),
+        // are off by 5-19 % of the peak): only today's value is guarded
+        (1, 1e-3, 1, 1.42e-1, 1.91e-1),
+        (1, 1e-3, 2, 5.39e-2, 8.70e-2),
     ];
     let cases = accuracy_cases();
     for &(ci, hc, order, m_sub, m_one) in &table {

@@ -54,7 +54,8 @@ fn run(p: &Params, s: &Settings, sig: &Signal, h: f64, t_end: f64, kink: f64) ->
     for w in ts.windows(2) {
         let inp = Input { x: [sig.value(w[0]), 0.0], dx: [sig.derivative(w[0]), 0.0], ..Input::default() };
         iso.step_to(w[1], &inp).unwrap();
-        let o = iso.outputs_with([sig.value(w[1]), 0.0]);
+        // the master's sample at the point (value and slope) set before the outputs are read
+        let o = iso.outputs_with_slopes([sig.value(w[1]), 0.0], [Some(sig.derivative(w[1])), Some(0.0)]);
         got.push((o.f1, o.f2));
     }
     let ex = exact(p, sig, &ts);
@@ -134,17 +135,20 @@ fn every_order_with_kinks_at_the_start_and_at_5_ms() {
     let s = Settings::default();
     let h = s.max_step;
     // measured today: (first 10, all, >= 1 ms) after the kink at t0, (all, >= 1 ms) after the
-    // kink at 5 ms; each asserted at 3x
+    // kink at 5 ms; each asserted at 3x. The orders with sub-steps (0.6/0.85, 0.8 .. 0.95: 3 to
+    // 17 internal steps per point) read the outputs with the master's slope at the point
+    // (`outputs_with_slopes`); with the value only, the last step's slope term is missing:
+    // >= 1 ms 8.2e-7 / 5.5e-6 / 9.3e-6 / 1.0e-5 for 0.6/0.85, 0.8, 0.9, 0.95.
     let table: [((f64, f64), [f64; 5]); 9] = [
         ((0.02, 0.02), [4.42e-8, 1.40e-7, 1.39e-7, 3.34e-8, 3.33e-8]),
         ((0.15, 0.15), [9.03e-8, 2.44e-7, 2.23e-7, 4.40e-7, 2.55e-8]),
         ((0.3, 0.3), [6.86e-7, 1.16e-6, 7.65e-7, 5.68e-6, 5.29e-8]),
         ((0.5, 0.5), [1.93e-5, 1.93e-5, 2.17e-7, 8.50e-5, 1.09e-7]),
-        ((0.6, 0.85), [1.56e-5, 1.56e-5, 8.15e-7, 4.79e-6, 4.66e-7]),
+        ((0.6, 0.85), [1.60e-5, 1.60e-5, 7.35e-8, 4.96e-6, 4.06e-8]),
         ((0.65, 0.65), [2.19e-4, 2.19e-4, 1.71e-7, 4.07e-4, 1.08e-7]),
-        ((0.8, 0.8), [5.04e-5, 5.04e-5, 5.54e-6, 2.04e-5, 4.02e-6]),
-        ((0.9, 0.9), [2.53e-5, 2.53e-5, 9.34e-6, 2.06e-5, 7.77e-6]),
-        ((0.95, 0.95), [2.68e-5, 2.68e-5, 1.00e-5, 2.32e-5, 8.90e-6]),
+        ((0.8, 0.8), [6.57e-5, 6.57e-5, 3.14e-8, 2.31e-5, 2.87e-8]),
+        ((0.9, 0.9), [4.79e-6, 4.79e-6, 6.43e-9, 1.93e-6, 5.80e-9]),
+        ((0.95, 0.95), [3.17e-6, 3.17e-6, 3.83e-8, 2.33e-6, 3.46e-8]),
     ];
     for &((a1, a2), m) in &table {
         let p = Params { alpha1: a1, alpha2: a2, ..Params::default() };

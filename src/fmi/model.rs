@@ -58,6 +58,10 @@ pub struct Model {
     /// whether the master has set a derivative of input i (fmi2SetRealInputDerivatives)
     /// since the instantiation or the last fmi2Reset: such an input is never extrapolated
     pub dx_set: [bool; 2],
+    /// whether the master has set the derivative (order 1) of input i since the last
+    /// fmi2DoStep: its slope at the current time, which the outputs use (see `outputs`)
+    #[serde(default)]
+    pub dx_fresh: [bool; 2],
     /// the communication points of the last two fmi2DoStep calls and the inputs at them,
     /// most recent first (the samples the extrapolation draws its polynomial through); None
     /// before the first (second) step
@@ -111,6 +115,7 @@ impl Default for Model {
             dx: [0.0; 2],
             ddx: [0.0; 2],
             dx_set: [false; 2],
+            dx_fresh: [false; 2],
             samples: [None; 2],
             start_time: vars::DEFAULT_START_TIME.unwrap_or(0.0),
             stop_time: None,
@@ -144,11 +149,13 @@ impl Model {
     }
 
     /// The outputs at the current time with the current inputs (direct feedthrough of inputs
-    /// changed since the last step included).
+    /// changed since the last step included), and with the input derivatives the master has
+    /// set since the last step (they complete the input model of the step just done:
+    /// `Isolator::outputs_with_slopes`).
     /// A zero is reported as +0 (the rest state's F2 = -F1 would otherwise print -0.0).
     pub fn outputs(&self) -> Outputs {
         let o = match &self.isolator {
-            Some(iso) => iso.outputs_with(self.x),
+            Some(iso) => iso.outputs_with_slopes(self.x, [0, 1].map(|i| self.dx_fresh[i].then_some(self.dx[i]))),
             None => self.equilibrium(),
         };
         // x + 0.0 is x for every x except -0.0, which becomes +0.0
@@ -400,6 +407,7 @@ impl Model {
                 if o == 1 {
                     self.dx[i] = v;
                     self.ddx[i] = 0.0;
+                    self.dx_fresh[i] = true;
                 } else {
                     self.ddx[i] = v;
                 }
@@ -558,6 +566,7 @@ impl Model {
             self.ddx[i] = input.ddx[i];
         }
         self.time = t_end;
+        self.dx_fresh = [false; 2];
         Ok(())
     }
 

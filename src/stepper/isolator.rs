@@ -1210,6 +1210,32 @@ impl Isolator {
         self.corrected(self.outputs_with_raw(x), self.level_now())
     }
 
+    /// [`Isolator::outputs_with`] with the master's slopes for the current time where it
+    /// has given them (`None`: not known yet). At the end of a communication step of several
+    /// internal levels a slope completes the step's input model (the Hermite term of
+    /// `interval_response`, which the next step applies anyway), so the outputs are those the
+    /// next step will commit; without it the last step's slope term is missing from them
+    /// (measured: 5.6e-6 of the peak instead of 3.1e-8 at t >= 1 ms on the step-like input at
+    /// alpha = 0.8, `tests/stepper_orders_and_kinks.rs`). Elsewhere, and for an input with a
+    /// kink here, the same as `outputs_with(x)`.
+    pub fn outputs_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Outputs {
+        let raw = match &self.st.pending {
+            Some(p) if slopes.iter().any(Option::is_some) => {
+                let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+                let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1);
+                let g = self.end_slope_mismatch(&found);
+                let g = [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 });
+                if p.x == x && g == [0.0, 0.0] {
+                    p.out
+                } else {
+                    self.pending_with(p, x, g).out
+                }
+            }
+            _ => self.outputs_with_raw(x),
+        };
+        self.corrected(raw, self.level_now())
+    }
+
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
     fn outputs_with_raw(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
