@@ -644,7 +644,16 @@ struct SlopeJumps {
     /// the jumps that are kinks (zero for the others)
     kink: [f64; 2],
     any: bool,
+    /// the master's sample at the step's start already gave its end value (`e` = 0 to
+    /// rounding, RAMP_REL): it declared the input linear over the step (a master that sends
+    /// secant slopes), which the end slope must not bend
+    ramp: [bool; 2],
 }
+
+/// [`SlopeJumps::ramp`]: `|e| <= RAMP_REL (|x_a| + |x_b| + |x'_a H|)`. A secant slope leaves
+/// e at rounding (~1e-16 of that); an exact derivative leaves `x'' H^2 / 2`, ~1e-3 of it at
+/// 550 Hz and H = 1e-5 s.
+pub const RAMP_REL: f64 = 1e-10;
 
 /// A kink of the inputs at a grid node after the start: the master's slope for the step
 /// that starts there differs from the slope its input model had on the way in. The scheme
@@ -1405,7 +1414,7 @@ impl Isolator {
         let hc = t_b - t_a;
         let inv_hc = 1.0 / hc;
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
-        let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false };
+        let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false, ramp: [false; 2] };
         let prev_jump = self.st.prev_jump;
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
@@ -1414,6 +1423,7 @@ impl Isolator {
             let jump = sample.dx[i] - left;
             let change = (sample.dx[i] - prev.dx[i]).abs();
             out.jumps[i] = jump;
+            out.ramp[i] = e.abs() <= RAMP_REL * (sample.x[i].abs() + prev.x[i].abs() + (hc * prev.dx[i]).abs());
             // at the first node the jump before is the kink at t0 itself (handled by the
             // start-up weights): there a kink is a jump of at least half the slope
             let outlier = match prev_jump {
@@ -1436,13 +1446,14 @@ impl Isolator {
 
     /// The end-slope mismatch `g_i` of the pending interval (its input model's slope at the
     /// node against the master's slope, `found` by `slope_jumps`), for the inputs without a
-    /// kink there; zero when the last step was not an interval of several levels.
+    /// kink there and not declared linear over the step (`SlopeJumps::ramp`); zero when the
+    /// last step was not an interval of several levels.
     fn end_slope_mismatch(&self, found: &Option<SlopeJumps>) -> [f64; 2] {
         if self.st.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
         }
         match found {
-            Some(j) => [0, 1].map(|i| if j.kink[i] != 0.0 { 0.0 } else { j.jumps[i] }),
+            Some(j) => [0, 1].map(|i| if j.kink[i] != 0.0 || j.ramp[i] { 0.0 } else { j.jumps[i] }),
             None => [0.0; 2],
         }
     }
@@ -1458,7 +1469,7 @@ impl Isolator {
     /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
     /// times the jump at the node before.
     fn detect_kink(&mut self, found: Option<SlopeJumps>) {
-        let Some(SlopeJumps { jumps, kink: slope, any }) = found else { return };
+        let Some(SlopeJumps { jumps, kink: slope, any, .. }) = found else { return };
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
