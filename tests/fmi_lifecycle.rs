@@ -368,7 +368,7 @@ const FULL_VS_COMPRESSED_MAX: f64 = 3e-11;
 
 /// Full memory (memory = 2) against the compressed one (the default) through the FMU over
 /// 1 s = 1e5 internal steps of 1e-5 s (communication step 1e-4 s, 10 internal steps each),
-/// far beyond the 64 exact recent weights, so the result is carried by the far-history
+/// far beyond the 40 exact recent weights, so the result is carried by the far-history
 /// modes. Input: the step-like x1 plus a 0.1 mm 120 Hz sine on x2 for the whole second.
 #[test]
 fn full_and_compressed_memory_agree_over_1e5_internal_steps() {
