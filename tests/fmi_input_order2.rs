@@ -73,7 +73,7 @@ fn substeps_are_logged_as_a_warning() {
 /// term, `Isolator::outputs_with_slopes`): alpha = 0.8 takes 4 internal steps per 1e-5 s, and
 /// the outputs read after the new sample are exactly the stepper's with that sample; setting
 /// the slope changes them (by the last step's slope term: up to 0.035 N here, on forces of
-/// ~1 kN).
+/// ~1 kN), and fmi2GetDirectionalDerivative is their slope in the value (central differences).
 #[test]
 fn the_slope_set_at_a_point_enters_the_outputs_there() {
     use fractional_isolator::stepper::{Input, Isolator, Settings};
@@ -100,6 +100,26 @@ fn the_slope_set_at_a_point_enters_the_outputs_there() {
             assert_eq!([o[0], o[1], o[2]].map(f64::to_bits), [want.f1 + 0.0, want.f2 + 0.0, want.y + 0.0].map(f64::to_bits), "t = {t:e}");
             let value_only = iso.outputs_with([x, 0.0]);
             worst_change = worst_change.max((o[0] - value_only.f1).abs() / 1e3);
+            if k % 50 == 0 {
+                // fmi2GetDirectionalDerivative in x1 is the slope of these outputs (the slope
+                // term moves with the value): against central differences of fmi2GetReal
+                let (u, kn) = ([vr(Var::F1), vr(Var::F2), vr(Var::Y)], [vr(Var::X1)]);
+                let mut jac = [f64::NAN; 3];
+                let st = unsafe { fmi2GetDirectionalDerivative(f.c, u.as_ptr(), 3, kn.as_ptr(), 1, [1.0].as_ptr(), jac.as_mut_ptr()) };
+                assert_eq!(st, fmi2OK);
+                let d = 1e-7;
+                assert_eq!(f.set(&[Var::X1], &[x + d]), fmi2OK);
+                let up = f.outputs();
+                assert_eq!(f.set(&[Var::X1], &[x - d]), fmi2OK);
+                let dn = f.outputs();
+                assert_eq!(f.set(&[Var::X1], &[x]), fmi2OK);
+                for r in 0..3 {
+                    let fd = (up[r] - dn[r]) / (2.0 * d);
+                    // measured 8.9e-13 relative (the outputs are affine in x: rounding only);
+                    // without the slope term's dependence the Jacobian was off by 0.9 of itself
+                    assert!((jac[r] - fd).abs() <= 1e-11 * jac[r].abs(), "t = {t:e}, output {r}: {} vs {fd}", jac[r]);
+                }
+            }
         }
         assert_eq!(f.step(t, h), fmi2OK, "{:?}", f.messages());
         iso.step_to(t + h, &Input { x: [x, 0.0], dx: [dx, 0.0], ddx: [0.0; 2] }).unwrap();

@@ -155,11 +155,16 @@ impl Model {
     /// A zero is reported as +0 (the rest state's F2 = -F1 would otherwise print -0.0).
     pub fn outputs(&self) -> Outputs {
         let o = match &self.isolator {
-            Some(iso) => iso.outputs_with_slopes(self.x, [0, 1].map(|i| self.dx_fresh[i].then_some(self.dx[i]))),
+            Some(iso) => iso.outputs_with_slopes(self.x, self.fresh_slopes()),
             None => self.equilibrium(),
         };
         // x + 0.0 is x for every x except -0.0, which becomes +0.0
         Outputs { f1: o.f1 + 0.0, f2: o.f2 + 0.0, y: o.y + 0.0 }
+    }
+
+    /// The input slopes the master has set since the last step (`dx_fresh`).
+    fn fresh_slopes(&self) -> [Option<f64>; 2] {
+        [0, 1].map(|i| self.dx_fresh[i].then_some(self.dx[i]))
     }
 
     /// d(F1, F2, y)/d(x1, x2) at the current time, history fixed: what a change of the
@@ -168,7 +173,7 @@ impl Model {
     /// k2)`, `Fi = ki (y - xi)`).
     pub fn feedthrough(&self) -> [[f64; 2]; 3] {
         match &self.isolator {
-            Some(iso) => iso.feedthrough(),
+            Some(iso) => iso.feedthrough_with_slopes(self.x, self.fresh_slopes()),
             None => {
                 let p = &self.params;
                 let w = [p.k1 / (p.k1 + p.k2), p.k2 / (p.k1 + p.k2)];

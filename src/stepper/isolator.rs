@@ -1245,6 +1245,33 @@ impl Isolator {
         self.corrected(raw, self.level_now())
     }
 
+    /// The exact slope of [`Isolator::outputs_with_slopes`] in the values `x` (slopes and
+    /// history fixed): [`Isolator::feedthrough`] plus, for each input whose slope is given at
+    /// the end of a sub-stepped step, the slope term's own dependence on the value (the end
+    /// slope of the step's model moves with `e`: `dg_j/dx_j = -q/H`).
+    pub fn feedthrough_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [[f64; 2]; 3] {
+        let mut jac = self.feedthrough();
+        if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
+            if slopes.iter().any(Option::is_some) {
+                let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+                let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1);
+                let g = self.end_slope_mismatch(&found);
+                let jl = (self.st.n - iv.n_start) as usize;
+                let q = if iv.input.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
+                let dg = -q / (self.st.t - iv.t_a);
+                for j in 0..2 {
+                    // an input whose g is zero here (no slope given, a kink, a ramp) has none
+                    if slopes[j].is_some() && g[j] != 0.0 {
+                        jac[0][j] += dg * r.dfo[jl][0][2 + j];
+                        jac[1][j] += dg * r.dfo[jl][1][2 + j];
+                        jac[2][j] += dg * r.dy[jl][2 + j];
+                    }
+                }
+            }
+        }
+        jac
+    }
+
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
     fn outputs_with_raw(&self, x: [f64; 2]) -> Outputs {
         if let Some(p) = &self.st.pending {
