@@ -73,7 +73,8 @@ fn substeps_are_logged_as_a_warning() {
 /// term, `Isolator::outputs_with_slopes`): alpha = 0.8 takes 4 internal steps per 1e-5 s, and
 /// the outputs read after the new sample are exactly the stepper's with that sample; setting
 /// the slope changes them (by the last step's slope term: up to 0.035 N here, on forces of
-/// ~1 kN), and fmi2GetDirectionalDerivative is their slope in the value (central differences).
+/// ~1 kN), fmi2GetDirectionalDerivative is their slope in the value (central differences),
+/// and fmi2GetRealOutputDerivatives is the stepper's with the same sample.
 #[test]
 fn the_slope_set_at_a_point_enters_the_outputs_there() {
     use fractional_isolator::stepper::{Input, Isolator, Settings};
@@ -101,6 +102,12 @@ fn the_slope_set_at_a_point_enters_the_outputs_there() {
             let value_only = iso.outputs_with([x, 0.0]);
             worst_change = worst_change.max((o[0] - value_only.f1).abs() / 1e3);
             if k % 50 == 0 {
+                // fmi2GetRealOutputDerivatives: the stepper's with the same sample
+                let (v, o) = ([vr(Var::F1), vr(Var::F2)], [1, 2]);
+                let mut der = [f64::NAN; 2];
+                assert_eq!(unsafe { fmi2GetRealOutputDerivatives(f.c, v.as_ptr(), 2, o.as_ptr(), der.as_mut_ptr()) }, fmi2OK);
+                let want = iso.output_derivatives_with_slopes([x, 0.0], [Some(dx), None]);
+                assert_eq!(der.map(f64::to_bits), [want[0].f1, want[1].f2].map(f64::to_bits), "t = {t:e}");
                 // fmi2GetDirectionalDerivative in x1 is the slope of these outputs (the slope
                 // term moves with the value): against central differences of fmi2GetReal
                 let (u, kn) = ([vr(Var::F1), vr(Var::F2), vr(Var::Y)], [vr(Var::X1)]);

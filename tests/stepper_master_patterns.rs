@@ -179,3 +179,50 @@ fn accumulated_time_stays_on_the_grid_for_1e6_steps() {
     }
     println!("t += h over 1e6 steps: drift {:.2e} s = {:.2e} h", worst, worst / s.max_step);
 }
+
+/// Output derivatives (fmi2GetRealOutputDerivatives) at the end of sub-stepped communication
+/// steps, against central differences of the exact reference (step-like x1, T = 2 ms, points
+/// after 1 ms): the levels of the step before the last move with the master's value and slope
+/// at its end, so they enter the differences moved. Before they did not: dF1/dt was off by
+/// 0.42 of its peak at H = 1e-4 s (10 internal steps) and by 9.7x at alpha = 0.8 (4 sub-steps).
+#[test]
+fn output_derivatives_at_substepped_points_match_the_exact_reference() {
+    use fractional_isolator::params::Params;
+    use fractional_isolator::reference::Excitation;
+    // (alpha, H, slope given at the point) -> measured (dF1/dt, d2F1/dt2) error of peak;
+    // asserted at 3x
+    let table: [(f64, f64, bool, [f64; 2]); 5] = [
+        (0.15, 1e-5, true, [8.60e-6, 1.18e-3]),
+        (0.15, 1e-4, true, [8.67e-6, 1.21e-3]),
+        (0.15, 1e-4, false, [4.49e-4, 5.77e-3]),
+        (0.8, 1e-5, true, [6.16e-6, 2.68e-3]),
+        (0.8, 1e-5, false, [4.79e-3, 4.18e-1]),
+    ];
+    let x1 = Excitation::step_like(0.0, 1e-3, 2e-3);
+    let zero = Excitation::constant(0.0);
+    for &(a, hc, with_slope, m) in &table {
+        let p = Params { alpha1: a, alpha2: a, ..Params::default() };
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let (mut worst, mut peak) = ([0.0f64; 2], [0.0f64; 2]);
+        for k in 0..(0.01 / hc).round() as usize {
+            let t = k as f64 * hc;
+            iso.step_to(t + hc, &Input { x: [x1.value(t), 0.0], dx: [x1.derivative(t), 0.0], ddx: [0.0; 2] }).unwrap();
+            let tb = t + hc;
+            if tb < 1e-3 {
+                continue;
+            }
+            let slope = if with_slope { [Some(x1.derivative(tb)), Some(0.0)] } else { [None; 2] };
+            let d = iso.output_derivatives_with_slopes([x1.value(tb), 0.0], slope);
+            let del = 1e-6;
+            let e = exact_responses(&p, &x1, &zero, &[tb - del, tb, tb + del]).unwrap();
+            let ex = [(e[2].f1 - e[0].f1) / (2.0 * del), (e[2].f1 - 2.0 * e[1].f1 + e[0].f1) / (del * del)];
+            for (i, got) in [d[0].f1, d[1].f1].iter().enumerate() {
+                worst[i] = worst[i].max((got - ex[i]).abs());
+                peak[i] = peak[i].max(ex[i].abs());
+            }
+        }
+        let err = [worst[0] / peak[0], worst[1] / peak[1]];
+        println!("alpha {a}, H = {hc:e}, slope given {with_slope}: dF1/dt {:.2e}, d2F1/dt2 {:.2e} of peak", err[0], err[1]);
+        assert!(err[0] <= 3.0 * m[0] && err[1] <= 3.0 * m[1], "{err:?} against {m:?}");
+    }
+}

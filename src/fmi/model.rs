@@ -223,7 +223,8 @@ impl Model {
 
     /// fmi2GetRealOutputDerivatives: `d^k/dt^k` of the outputs F1, F2, y at the current
     /// time, k = 1 or 2 (maxOutputDerivativeOrder = 2), with the inputs as set now
-    /// ([`Isolator::output_derivatives_with`]). Every reference and order is checked before
+    /// and the slopes set since the last step ([`Isolator::output_derivatives_with_slopes`]).
+    /// Every reference and order is checked before
     /// anything is written.
     pub fn output_derivatives(&self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> FmiResult<()> {
         let row = |v: Var| match v {
@@ -248,7 +249,7 @@ impl Model {
             .isolator
             .as_ref()
             .ok_or_else(|| FmiError::arg("no output derivatives before fmi2ExitInitializationMode"))?;
-        let d = iso.output_derivatives_with(self.x);
+        let d = iso.output_derivatives_with_slopes(self.x, self.fresh_slopes());
         for ((v, info), &o) in out.iter_mut().zip(infos.iter()).zip(orders) {
             let k = o as usize - 1;
             *v = match row(info.var) {

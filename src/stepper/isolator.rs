@@ -1347,10 +1347,32 @@ impl Isolator {
     /// [`Isolator::output_derivatives`] with the inputs changed to `x` right now (as
     /// [`Isolator::outputs_with`]).
     pub fn output_derivatives_with(&self, x: [f64; 2]) -> [Outputs; 2] {
+        self.output_derivatives_with_slopes(x, [None; 2])
+    }
+
+    /// [`Isolator::output_derivatives_with`] with the master's slopes at the current time
+    /// where given (see [`Isolator::outputs_with_slopes`]). At the end of a sub-stepped
+    /// communication step the step's own levels before the last move with the master's value
+    /// and slope too (their response to `e` and `g`): they enter the differences moved.
+    pub fn output_derivatives_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [Outputs; 2] {
         let st = &self.st;
         let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
+        // the sources (e, g) of the step that ends at the pending level, when it has several
+        let moved = match (&st.pending, &st.interval, self.resp()) {
+            (Some(p), Some(iv), Some(r)) => {
+                let g = if slopes.iter().any(Option::is_some) {
+                    let sample = Input { x, dx: slopes.map(|v| v.unwrap_or(0.0)), ddx: [0.0; 2] };
+                    let g = self.end_slope_mismatch(&self.slope_jumps(st.t, &sample, st.n + 1));
+                    [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 })
+                } else {
+                    [0.0; 2]
+                };
+                Some((iv.n_start, r, [x[0] - p.x[0], x[1] - p.x[1]], g))
+            }
+            _ => None,
+        };
         let (next, u_rel) = match (&st.pending, &st.between) {
-            (Some(p), _) => (Some(self.pending_with(p, x, [0.0; 2]).out), 1.0),
+            (Some(p), _) => (Some(self.pending_with(p, x, moved.map_or([0.0; 2], |m| m.3)).out), 1.0),
             (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
             _ => (None, 0.0),
         };
@@ -1360,7 +1382,17 @@ impl Isolator {
         let mut m = 0;
         let first = (st.n + 1 - committed as u64) as f64;
         for q in &st.outs[3 - committed..] {
-            pts[m] = self.corrected(*q, first + m as f64);
+            let level = first as u64 + m as u64;
+            let mut o = *q;
+            if let Some((n_start, r, e, g)) = moved {
+                if level > n_start {
+                    let j = (level - n_start - 1) as usize;
+                    o.f1 += comb_sources(&r.dfo[j][0], e, g);
+                    o.f2 += comb_sources(&r.dfo[j][1], e, g);
+                    o.y += comb_sources(&r.dy[j], e, g);
+                }
+            }
+            pts[m] = self.corrected(o, first + m as f64);
             m += 1;
         }
         if let Some(nx) = next {
