@@ -494,6 +494,23 @@ struct LateLevel {
     input_limit: f64,
 }
 
+impl LateLevel {
+    /// The late level's equations ([`Isolator::solve_level`] with this level's coefficients):
+    /// `y`, `v_i` and `F_i` from the inputs `x`, the known parts `known_i` (history), the
+    /// two-step state `y`, `f`, `u0` and the mass `m`.
+    #[inline(always)]
+    fn solve(&self, x: [f64; 2], known: [f64; 2], y: [f64; 2], f: [f64; 2], u0: [f64; 2], m: f64) -> (f64, [f64; 2], [f64; 2]) {
+        let mut offset = 0.0;
+        for i in 0..2 {
+            offset += -self.k[i] * x[i] - self.w_unknown[i] * (x[i] + u0[i]) + known[i];
+        }
+        let yn = (2.0 * m * y[0] - m * y[1] - self.h2 * (offset + 10.0 * f[0] + f[1])) * self.inv_den;
+        let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
+        let force = [self.k[0] * (yn - x[0]) + self.w_unknown[0] * v[0] + known[0], self.k[1] * (yn - x[1]) + self.w_unknown[1] * v[1] + known[1]];
+        (yn, v, force)
+    }
+}
+
 /// The serializable part of an [`Isolator`].
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct IsolatorState {
@@ -1230,10 +1247,7 @@ impl Isolator {
     pub fn outputs_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Outputs {
         let raw = match &self.st.pending {
             Some(p) if slopes.iter().any(Option::is_some) => {
-                let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-                let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1);
-                let g = self.end_slope_mismatch(&found);
-                let g = [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 });
+                let g = self.slope_mismatch_now(x, slopes);
                 if p.x == x && g == [0.0, 0.0] {
                     p.out
                 } else {
@@ -1253,15 +1267,13 @@ impl Isolator {
         let mut jac = self.feedthrough();
         if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
             if slopes.iter().any(Option::is_some) {
-                let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-                let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1);
-                let g = self.end_slope_mismatch(&found);
+                let g = self.slope_mismatch_now(x, slopes);
                 let jl = (self.st.n - iv.n_start) as usize;
                 let q = if iv.input.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
                 let dg = -q / (self.st.t - iv.t_a);
                 for j in 0..2 {
                     // an input whose g is zero here (no slope given, a kink, a ramp) has none
-                    if slopes[j].is_some() && g[j] != 0.0 {
+                    if g[j] != 0.0 {
                         jac[0][j] += dg * r.dfo[jl][0][2 + j];
                         jac[1][j] += dg * r.dfo[jl][1][2 + j];
                         jac[2][j] += dg * r.dy[jl][2 + j];
@@ -1270,6 +1282,19 @@ impl Isolator {
             }
         }
         jac
+    }
+
+    /// The end-slope mismatch `g` of the pending step for the master's values `x` and slopes
+    /// at the current time (zero for an input without a slope: not known yet); what
+    /// `outputs_with_slopes`, `feedthrough_with_slopes` and `output_derivatives_with_slopes`
+    /// apply.
+    fn slope_mismatch_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [f64; 2] {
+        if slopes == [None; 2] {
+            return [0.0; 2];
+        }
+        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+        let g = self.end_slope_mismatch(&self.slope_jumps(self.st.t, &sample, self.st.n + 1));
+        [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 })
     }
 
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
@@ -1360,13 +1385,7 @@ impl Isolator {
         // the sources (e, g) of the step that ends at the pending level, when it has several
         let moved = match (&st.pending, &st.interval, self.resp()) {
             (Some(p), Some(iv), Some(r)) => {
-                let g = if slopes.iter().any(Option::is_some) {
-                    let sample = Input { x, dx: slopes.map(|v| v.unwrap_or(0.0)), ddx: [0.0; 2] };
-                    let g = self.end_slope_mismatch(&self.slope_jumps(st.t, &sample, st.n + 1));
-                    [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 })
-                } else {
-                    [0.0; 2]
-                };
+                let g = self.slope_mismatch_now(x, slopes);
                 Some((iv.n_start, r, [x[0] - p.x[0], x[1] - p.x[1]], g))
             }
             _ => None,
@@ -2190,14 +2209,7 @@ impl Isolator {
         while n < last {
             let x = xin(t0 + (n + 1) as f64 * h);
             let known = [ch[0] * m0.history(k0, Memory::Compressed), ch[1] * m1.history(k1, Memory::Compressed)];
-            let mut offset = 0.0;
-            for i in 0..2 {
-                offset += -c.k[i] * x[i] - c.w_unknown[i] * (x[i] + u0[i]) + known[i];
-            }
-            let yn = (2.0 * m * y[0] - m * y[1] - c.h2 * (offset + 10.0 * f[0] + f[1])) * c.inv_den;
-            let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
-            let f1 = c.k[0] * (yn - x[0]) + c.w_unknown[0] * v[0] + known[0];
-            let f2 = c.k[1] * (yn - x[1]) + c.w_unknown[1] * v[1] + known[1];
+            let (yn, v, [f1, f2]) = c.solve(x, known, y, f, u0, m);
             m0.push_late(k0, v[0]);
             m1.push_late(k1, v[1]);
             y = [yn, y[0]];
@@ -2216,16 +2228,8 @@ impl Isolator {
         let st = &self.st;
         let c = &self.late;
         let memory = st.settings.memory;
-        let mut offset = 0.0;
-        let mut known = [0.0; 2];
-        for i in 0..2 {
-            known[i] = st.ch[i] * st.mem[i].history(&self.kernel.el[i], memory);
-            offset += -c.k[i] * x[i] - c.w_unknown[i] * (x[i] + st.u0[i]) + known[i];
-        }
-        let m = st.params.m;
-        let y = (2.0 * m * st.y[0] - m * st.y[1] - c.h2 * (offset + 10.0 * st.f[0] + st.f[1])) * c.inv_den;
-        let v = [y - x[0] - st.u0[0], y - x[1] - st.u0[1]];
-        let force = [c.k[0] * (y - x[0]) + c.w_unknown[0] * v[0] + known[0], c.k[1] * (y - x[1]) + c.w_unknown[1] * v[1] + known[1]];
+        let known = [0, 1].map(|i| st.ch[i] * st.mem[i].history(&self.kernel.el[i], memory));
+        let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }
 
