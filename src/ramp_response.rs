@@ -48,24 +48,26 @@ impl RampResponse {
         Some(RampResponse { p: *p, k, lambda: l, res })
     }
 
-    /// The transforms `[-K11, K12, -K22, G1, G2](s) / s^2` minus their pole parts at lambda
-    /// and conj(lambda).
-    fn regular(&self, s: Complex64) -> [Complex64; 5] {
-        let p = &self.p;
+    /// The transforms `[-K11, K12, -K22, G1, G2](s) / s^{k+1}` minus their pole parts at
+    /// lambda and conj(lambda), for each response of `rs` (one bushing, its own k each): the
+    /// bushing's part is computed once.
+    fn regular(rs: &[RampResponse], s: Complex64, out: &mut [[Complex64; 5]]) {
+        let p = &rs[0].p;
         // s^a on the principal branch (the contour never meets the cut): one logarithm
         let ls = s.ln();
         let p1 = p.k1 + p.c1 * (p.alpha1 * ls).exp();
         let p2 = p.k2 + p.c2 * (p.alpha2 * ls).exp();
         let ms2 = p.m * s * s;
-        let inv = 1.0 / ((ms2 + p1 + p2) * s.powi(self.k + 1));
-        let k = [-p1 * (ms2 + p2) * inv, p1 * p2 * inv, -p2 * (ms2 + p1) * inv, p1 * inv, p2 * inv];
-        let a = 1.0 / (s - self.lambda);
-        let b = 1.0 / (s - self.lambda.conj());
-        let mut out = [Complex64::new(0.0, 0.0); 5];
-        for j in 0..5 {
-            out[j] = k[j] - self.res[j] * a - self.res[j].conj() * b;
+        let base = 1.0 / ((ms2 + p1 + p2) * s);
+        let kb = [-p1 * (ms2 + p2) * base, p1 * p2 * base, -p2 * (ms2 + p1) * base, p1 * base, p2 * base];
+        for (r, o) in rs.iter().zip(out.iter_mut()) {
+            let sk = 1.0 / s.powi(r.k);
+            let a = 1.0 / (s - r.lambda);
+            let b = 1.0 / (s - r.lambda.conj());
+            for j in 0..5 {
+                o[j] = kb[j] * sk - r.res[j] * a - r.res[j].conj() * b;
+            }
         }
-        out
     }
 
     /// `[F1, F2, y - y0]` at t for the unit ramp `x_j = t_+` of sleeve `sleeve` (0: x1,
@@ -87,31 +89,51 @@ impl RampResponse {
 
     /// `[-K11, K12, -K22, G1, G2]` applied to the unit ramp, at t > 0 (0 at t <= 0).
     fn all(&self, t: f64) -> [f64; 5] {
+        Self::all_of(std::slice::from_ref(self), t)[0]
+    }
+
+    /// [`RampResponse::ramp`] of both sleeves for each of `rs` (the same bushing, `t^k/k!`
+    /// for their own k) at t, on one contour: what the kink tables need for every part at once.
+    pub fn ramps(rs: &[RampResponse], t: f64) -> Vec<[[f64; 3]; 2]> {
+        Self::all_of(rs, t).into_iter().map(|v| [[v[0], v[1], v[3]], [v[1], v[2], v[4]]]).collect()
+    }
+
+    /// [`RampResponse::all`] for each of `rs` (same parameters).
+    fn all_of(rs: &[RampResponse], t: f64) -> Vec<[f64; 5]> {
         if t <= 0.0 {
-            return [0.0; 5];
+            return vec![[0.0; 5]; rs.len()];
         }
+        debug_assert!(rs.iter().all(|r| r.p == rs[0].p));
         let m = TALBOT_NODES;
         let r = 2.0 * m as f64 / (5.0 * t);
+        let mut g = vec![[Complex64::new(0.0, 0.0); 5]; rs.len()];
         // theta = 0: s = r, weight 1/2
-        let g0 = self.regular(Complex64::new(r, 0.0));
+        Self::regular(rs, Complex64::new(r, 0.0), &mut g);
         let e0 = (r * t).exp();
-        let mut acc = g0.map(|g| 0.5 * e0 * g.re);
+        let mut acc: Vec<[f64; 5]> = g.iter().map(|gi| gi.map(|x| 0.5 * e0 * x.re)).collect();
         for k in 1..m {
             let th = k as f64 * PI / m as f64;
             let cot = th.cos() / th.sin();
             let s = Complex64::new(r * th * cot, r * th);
             let sigma = th + (th * cot - 1.0) * cot;
             let w = (s * t).exp() * Complex64::new(1.0, sigma);
-            let g = self.regular(s);
-            for j in 0..5 {
-                acc[j] += (w * g[j]).re;
+            Self::regular(rs, s, &mut g);
+            for (a, gi) in acc.iter_mut().zip(&g) {
+                for j in 0..5 {
+                    a[j] += (w * gi[j]).re;
+                }
             }
         }
-        let pole = 2.0 * (self.lambda * t).exp();
-        let mut out = [0.0; 5];
-        for j in 0..5 {
-            out[j] = acc[j] * r / m as f64 + (self.res[j] * pole).re;
-        }
-        out
+        rs.iter()
+            .zip(acc)
+            .map(|(resp, a)| {
+                let pole = 2.0 * (resp.lambda * t).exp();
+                let mut out = [0.0; 5];
+                for j in 0..5 {
+                    out[j] = a[j] * r / m as f64 + (resp.res[j] * pole).re;
+                }
+                out
+            })
+            .collect()
     }
 }

@@ -91,19 +91,20 @@ fn extreme_parameters_run_and_a_ramp_over_the_first_step_leaves_no_persistent_er
     let h = s.max_step;
     let e = run(&Params::default(), &s, &ramp_over_first_step(h), h, 0.02, h);
     println!("ramp over the first step: all {:.2e}, >= 1 ms after {:.2e}", e.all, e.late);
-    // measured 6.21e-8 / 3.11e-8 (before the kink tables 3.47e-3 / 7.81e-5; before the kink
-    // corrections 1.6e-3 persistent)
-    assert!(e.all <= 1.9e-7 && e.late <= 9.3e-8, "{:e} {:e}", e.all, e.late);
+    // measured 2.77e-8 / 2.77e-8 (6.21e-8 / 3.11e-8 with the slope's table only; before the
+    // kink tables 3.47e-3 / 7.81e-5; before the kink corrections 1.6e-3 persistent)
+    assert!(e.all <= 8.3e-8 && e.late <= 8.3e-8, "{:e} {:e}", e.all, e.late);
     // (name, parameters, settings, bound on the error over the run, bound after 1 ms): 3x
     // of what is measured today (in the comment)
     let sets: Vec<(&str, Params, Settings, f64, f64)> = vec![
-        // 31 internal steps per max_step; 1.69e-9 / 5.13e-10 (before the kink tables 5.57e-6)
-        ("m = 1e-6 kg", Params { m: 1e-6, ..Params::default() }, s, 5.1e-9, 1.6e-9),
+        // 31 internal steps per max_step; 5.59e-10 / 1.41e-10 (slope table only 1.69e-9 /
+        // 5.13e-10; before the kink tables 5.57e-6)
+        ("m = 1e-6 kg", Params { m: 1e-6, ..Params::default() }, s, 1.7e-9, 4.3e-10),
         // 22 substeps; the internal mode at sqrt(2e12/0.44) = 2.1e6 rad/s (340 kHz) is kept
         // stable (h omega <= 1) but not resolved: 4.67e-4 / 4.67e-4
         ("k1 = k2 = 1e12 N/m", Params { k1: 1e12, k2: 1e12, ..Params::default() }, s, 1.5e-3, 1.5e-3),
-        // no fractional damping: 3.77e-8 / 3.75e-8
-        ("c = 0", Params { c1: 0.0, c2: 0.0, ..Params::default() }, s, 1.2e-7, 1.2e-7),
+        // no fractional damping: 1.76e-8 / 1.76e-8 (slope table only 3.77e-8 / 3.75e-8)
+        ("c = 0", Params { c1: 0.0, c2: 0.0, ..Params::default() }, s, 5.3e-8, 5.3e-8),
         // 4 substeps, communication step 1e-4 s: 7.85e-3 / 5.65e-3
         ("max_step = 1e-3", Params::default(), Settings { max_step: 1e-3, ..s }, 2.4e-2, 1.7e-2),
     ];
@@ -135,20 +136,24 @@ fn every_order_with_kinks_at_the_start_and_at_5_ms() {
     let s = Settings::default();
     let h = s.max_step;
     // measured today: (first 10, all, >= 1 ms) after the kink at t0, (all, >= 1 ms) after the
-    // kink at 5 ms; each asserted at 3x. The orders with sub-steps (0.6/0.85, 0.8 .. 0.95: 3 to
-    // 17 internal steps per point) read the outputs with the master's slope at the point
-    // (`outputs_with_slopes`); with the value only, the last step's slope term is missing:
-    // >= 1 ms 8.2e-7 / 5.5e-6 / 9.3e-6 / 1.0e-5 for 0.6/0.85, 0.8, 0.9, 0.95.
+    // kink at 5 ms; each asserted at 3x, and every point at most 1e-6 of the peak (issue 8,
+    // point 3). The kink tables of the slope, the curvature and the third derivative
+    // (`kink_tables.rs`) leave the quartic part of the inputs after a kink. With the slope's
+    // table only, (first 10 after t0, kink at 5 ms: all) were 1.9e-5 / 8.5e-5 (alpha 0.5),
+    // 2.2e-4 / 4.1e-4 (0.65), 6.6e-5 / 2.3e-5 (0.8). The orders with sub-steps (0.6/0.85,
+    // 0.8 .. 0.95: 3 to 17 internal steps per point) read the outputs with the master's slope
+    // at the point (`outputs_with_slopes`); with the value only, the last step's slope term is
+    // missing: >= 1 ms 8.2e-7 / 5.5e-6 / 9.3e-6 / 1.0e-5 for 0.6/0.85, 0.8, 0.9, 0.95.
     let table: [((f64, f64), [f64; 5]); 9] = [
-        ((0.02, 0.02), [4.42e-8, 1.40e-7, 1.39e-7, 3.34e-8, 3.33e-8]),
-        ((0.15, 0.15), [9.03e-8, 2.44e-7, 2.23e-7, 4.40e-7, 2.55e-8]),
-        ((0.3, 0.3), [6.86e-7, 1.16e-6, 7.65e-7, 5.68e-6, 5.29e-8]),
-        ((0.5, 0.5), [1.93e-5, 1.93e-5, 2.17e-7, 8.50e-5, 1.09e-7]),
-        ((0.6, 0.85), [1.60e-5, 1.60e-5, 7.35e-8, 4.96e-6, 4.06e-8]),
-        ((0.65, 0.65), [2.19e-4, 2.19e-4, 1.71e-7, 4.07e-4, 1.08e-7]),
-        ((0.8, 0.8), [6.57e-5, 6.57e-5, 3.14e-8, 2.31e-5, 2.87e-8]),
-        ((0.9, 0.9), [4.79e-6, 4.79e-6, 6.43e-9, 1.93e-6, 5.80e-9]),
-        ((0.95, 0.95), [3.17e-6, 3.17e-6, 3.83e-8, 2.33e-6, 3.46e-8]),
+        ((0.02, 0.02), [8.40e-12, 3.04e-8, 3.04e-8, 5.55e-9, 5.55e-9]),
+        ((0.15, 0.15), [2.35e-10, 3.37e-8, 3.37e-8, 2.09e-8, 2.09e-8]),
+        ((0.3, 0.3), [2.41e-9, 1.18e-7, 1.18e-7, 5.30e-8, 5.30e-8]),
+        ((0.5, 0.5), [2.30e-8, 2.17e-7, 2.17e-7, 1.09e-7, 1.09e-7]),
+        ((0.6, 0.85), [1.43e-9, 6.29e-8, 6.29e-8, 3.93e-8, 3.93e-8]),
+        ((0.65, 0.65), [8.41e-8, 1.71e-7, 1.71e-7, 1.08e-7, 1.08e-7]),
+        ((0.8, 0.8), [3.82e-9, 7.13e-8, 3.15e-8, 2.14e-7, 2.87e-8]),
+        ((0.9, 0.9), [2.12e-9, 4.36e-8, 6.48e-9, 4.23e-7, 5.80e-9]),
+        ((0.95, 0.95), [1.38e-8, 3.71e-7, 3.83e-8, 4.80e-7, 3.46e-8]),
     ];
     for &((a1, a2), m) in &table {
         let p = Params { alpha1: a1, alpha2: a2, ..Params::default() };
@@ -162,7 +167,7 @@ fn every_order_with_kinks_at_the_start_and_at_5_ms() {
         );
         let got = [e0.first, e0.all, e0.late, e1.all, e1.late];
         for (g, b) in got.iter().zip(m) {
-            assert!(*g <= 3.0 * b, "alpha {a1}/{a2}: {got:?} against measured {m:?}");
+            assert!(*g <= 3.0 * b && *g <= 1e-6, "alpha {a1}/{a2}: {got:?} against measured {m:?}");
         }
     }
 }

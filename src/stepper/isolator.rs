@@ -32,7 +32,7 @@
 //! level n+1. Grid times are `t0 + n h` from integers, so nothing accumulates.
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
-use super::kink_tables::{self, KinkKind, KinkTables, KINK_TABLE_LEN};
+use super::kink_tables::{self, Higher, Jumps, KinkKind, KinkTables, KINK_TABLE_LEN, PARTS};
 use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
@@ -531,6 +531,12 @@ pub struct IsolatorState {
     start_line: [f64; 2],
     /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
     start_slope: [f64; 2],
+    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenCurvature`])
+    #[serde(default)]
+    start_higher: Higher,
+    /// the curvature that awaits the master's next sample
+    #[serde(default)]
+    curv_open: OpenCurvature,
     /// committed grid levels
     n: u64,
     /// current time (t0 + n h + offset, as the caller's communication points give it)
@@ -665,6 +671,32 @@ struct SlopeJumps {
     /// rounding, RAMP_REL): it declared the input linear over the step (a master that sends
     /// secant slopes), which the end slope must not bend
     ramp: [bool; 2],
+    /// the step's input model's second and third derivatives at its start without the
+    /// end-slope term, the factors of that term in them, and both at its end without it (a
+    /// kink at the end)
+    higher_start: Higher,
+    higher_g: [f64; PARTS - 1],
+    higher_end: Higher,
+    /// `d higher_start / d e` and `d g / d e` (`-q/H`): how they move with the end value
+    higher_e: [f64; PARTS - 1],
+    g_e: f64,
+}
+
+impl SlopeJumps {
+    /// The end-slope mismatch of the Hermite model: the jump, for the inputs whose slope at
+    /// the end is `known`, without a kink there and not declared linear (`ramp`).
+    fn hermite_g(&self, known: [bool; 2]) -> [f64; 2] {
+        [0, 1].map(|i| if known[i] && self.kink[i] == 0.0 && !self.ramp[i] { self.jumps[i] } else { 0.0 })
+    }
+
+    /// The second and third derivatives of the step's input model at its start
+    /// (`interval_response`'s model; with order 1 and the end slope the cubic Hermite's,
+    /// without it the quadratic's; with order 2 the master's `x''_a` and the quartic's
+    /// third derivative).
+    fn start_higher(&self, known: [bool; 2]) -> Higher {
+        let g = self.hermite_g(known);
+        [0, 1].map(|p| [0, 1].map(|i| self.higher_start[p][i] + self.higher_g[p] * g[i]))
+    }
 }
 
 /// [`SlopeJumps::ramp`]: `|e| <= RAMP_REL (|x_a| + |x_b| + |x'_a H|)`. A secant slope leaves
@@ -686,6 +718,27 @@ struct Kink {
     level: u64,
     /// slope jump of each input [m/s]
     slope: [f64; 2],
+    /// jumps of the second and third derivatives of each input with a slope jump [m/s^2,
+    /// m/s^3] (the kink tables' higher parts; provisional until the master's next sample, see
+    /// [`OpenCurvature`])
+    #[serde(default)]
+    higher: Higher,
+    /// the input model's second and third derivatives on the way into the kink
+    #[serde(default)]
+    left: Higher,
+}
+
+/// The curvature and third derivative after a kink (t0 or a kink later) are those of the
+/// input model over the step that starts there, known once the master's sample at the
+/// step's end is: they stay open until then (the outputs at that end use the sample the
+/// master has set).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+enum OpenCurvature {
+    #[default]
+    None,
+    Start,
+    /// the kink in this slot of `kinks`
+    Kink(usize),
 }
 
 /// A slope jump is a kink when it is at least this fraction of the change of the slope over
@@ -730,7 +783,7 @@ impl Clone for ElementMemory {
 
 impl Clone for IsolatorState {
     fn clone(&self) -> Self {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, curv_open, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
         IsolatorState {
             params: *params,
             settings: *settings,
@@ -742,6 +795,8 @@ impl Clone for IsolatorState {
             substeps: *substeps,
             start_line: *start_line,
             start_slope: *start_slope,
+            start_higher: *start_higher,
+            curv_open: *curv_open,
             n: *n,
             t: *t,
             x_now: *x_now,
@@ -763,7 +818,7 @@ impl Clone for IsolatorState {
     /// Field by field, reusing the history buffers (the destructuring names every field, so
     /// a new one cannot be forgotten here).
     fn clone_from(&mut self, src: &Self) {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, curv_open, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
         self.params = *params;
         self.settings = *settings;
         self.t0 = *t0;
@@ -774,6 +829,8 @@ impl Clone for IsolatorState {
         self.substeps = *substeps;
         self.start_line = *start_line;
         self.start_slope = *start_slope;
+        self.start_higher = *start_higher;
+        self.curv_open = *curv_open;
         self.n = *n;
         self.t = *t;
         self.x_now = *x_now;
@@ -924,6 +981,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
         ("state.f_first", &[st.f_first][..]),
         ("state.start_line", &st.start_line[..]),
         ("state.start_slope", &st.start_slope[..]),
+        ("state.start_higher", st.start_higher.as_flattened()),
         ("state.start_shape", &shape[..]),
         ("state.x_now", &st.x_now[..]),
         ("state.u0", &st.u0[..]),
@@ -964,8 +1022,13 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     if st.kinks_until != until {
         return Err(bad_state("state.kinks_until", st.kinks_until as f64, "the last level the kinks reach"));
     }
+    if let OpenCurvature::Kink(i) = st.curv_open {
+        if !(i < MAX_KINKS && st.kinks[i].level > 0) {
+            return Err(bad_state("state.curv_open", i as f64, "the slot of a registered kink"));
+        }
+    }
     for k in &st.kinks {
-        if !(k.level <= st.n && finite(&k.slope)) {
+        if !(k.level <= st.n && finite(&k.slope) && finite(k.higher.as_flattened()) && finite(k.left.as_flattened())) {
             return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
         }
     }
@@ -1011,6 +1074,13 @@ fn spring(p: &Params, i: usize) -> f64 {
     }
 }
 
+
+/// The jumps `right - left` of the higher derivatives for the inputs with a slope jump
+/// (`slope_i != 0`), zero for the others (a smooth input has none; its estimates' noise
+/// would only add error).
+fn masked(slope: [f64; 2], right: Higher, left: Higher) -> Higher {
+    [0, 1].map(|p| [0, 1].map(|i| if slope[i] != 0.0 { right[p][i] - left[p][i] } else { 0.0 }))
+}
 
 /// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
 /// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
@@ -1063,6 +1133,8 @@ impl Isolator {
             substeps,
             start_line: [x1, x2],
             start_slope: [0.0; 2],
+            start_higher: [[0.0; 2]; 2],
+            curv_open: OpenCurvature::None,
             ch: [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)],
             n: 0,
             t: t0,
@@ -1146,15 +1218,15 @@ impl Isolator {
 
     /// At the level KINK_TABLE_LEN after a kink: the state becomes the exact one for the
     /// kink's part of the input (`KinkTables::delta`), and the table stops.
-    fn inject_kink(&mut self, kind: KinkKind, kink_level: u64, slope: [f64; 2]) {
+    fn inject_kink(&mut self, kind: KinkKind, kink_level: u64, jumps: Jumps) {
         let Some(t) = &self.kernel.kinks else { return };
         let st = &mut self.st;
-        for j in 0..2 {
-            let s = slope[j];
+        for (part, j) in (0..PARTS).flat_map(|p| [(p, 0), (p, 1)]) {
+            let s = jumps.of(part)[j];
             if s == 0.0 {
                 continue;
             }
-            let (rows, d) = t.delta(kind, j);
+            let (rows, d) = t.delta(part, kind, j);
             let r = |i: usize| rows[i][j];
             st.y[0] += s * r(2).y;
             st.y[1] += s * r(1).y;
@@ -1188,7 +1260,7 @@ impl Isolator {
 
     /// Outputs at the current time.
     pub fn outputs(&self) -> Outputs {
-        self.corrected(self.st.cur, self.level_now())
+        self.corrected(self.st.cur, self.level_now(), None)
     }
 
     /// Position of the current time on the grid, in levels from t0.
@@ -1206,7 +1278,9 @@ impl Isolator {
     /// `o` (the scheme's outputs at `level` levels from t0) plus the kink tables' corrections
     /// for the kink at t0 and the kinks since (`kink_tables.rs`).
     #[inline]
-    fn corrected(&self, mut o: Outputs, level: f64) -> Outputs {
+    /// `open`: the curvature after the open kink (or t0) from the master's sample at the
+    /// current node (`open_curvature_now`), `None` for its provisional value.
+    fn corrected(&self, mut o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
         let st = &self.st;
         let Some(t) = &self.kernel.kinks else { return o };
         let start = level <= KINK_TABLE_LEN as f64;
@@ -1215,11 +1289,19 @@ impl Isolator {
         }
         let len = KINK_TABLE_LEN as u64;
         if start && st.n < len {
-            t.at(KinkKind::Start, level, st.start_slope, &mut o);
+            let higher = match (st.curv_open, open) {
+                (OpenCurvature::Start, Some(c)) => masked(st.start_slope, c, [[0.0; 2]; 2]),
+                _ => st.start_higher,
+            };
+            t.at(KinkKind::Start, level, &Jumps { slope: st.start_slope, higher }, &mut o);
         }
         if st.kinks_until != 0 {
-            for k in st.kinks.iter().filter(|k| k.level > 0 && st.n < k.level + len) {
-                t.at(KinkKind::at_level(k.level), level - k.level as f64, k.slope, &mut o);
+            for (slot, k) in st.kinks.iter().enumerate().filter(|(_, k)| k.level > 0 && st.n < k.level + len) {
+                let higher = match (st.curv_open, open) {
+                    (OpenCurvature::Kink(i), Some(c)) if i == slot => masked(k.slope, c, k.left),
+                    _ => k.higher,
+                };
+                t.at(KinkKind::at_level(k.level), level - k.level as f64, &Jumps { slope: k.slope, higher }, &mut o);
             }
         }
         o
@@ -1233,7 +1315,7 @@ impl Isolator {
     /// (`F1 -= k1 dx1`, `F2 -= k2 dx2`) and the rest follows in the next step.
     /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
-        self.corrected(self.outputs_with_raw(x), self.level_now())
+        self.corrected(self.outputs_with_raw(x), self.level_now(), self.open_curvature_now(x, [None; 2]))
     }
 
     /// [`Isolator::outputs_with`] with the master's slopes for the current time where it
@@ -1256,7 +1338,7 @@ impl Isolator {
             }
             _ => self.outputs_with_raw(x),
         };
-        self.corrected(raw, self.level_now())
+        self.corrected(raw, self.level_now(), self.open_curvature_now(x, slopes))
     }
 
     /// The exact slope of [`Isolator::outputs_with_slopes`] in the values `x` (slopes and
@@ -1264,7 +1346,8 @@ impl Isolator {
     /// the end of a sub-stepped step, the slope term's own dependence on the value (the end
     /// slope of the step's model moves with `e`: `dg_j/dx_j = -q/H`).
     pub fn feedthrough_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [[f64; 2]; 3] {
-        let mut jac = self.feedthrough();
+        let mut jac = self.scheme_feedthrough();
+        self.add_open_correction_slope(&mut jac, x, slopes);
         if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
             if slopes.iter().any(Option::is_some) {
                 let g = self.slope_mismatch_now(x, slopes);
@@ -1328,6 +1411,47 @@ impl Isolator {
     /// sees over the next step of the same size. Between nodes the same level enters through
     /// the dense-output weight of node n+1; at the start time only the springs respond.
     pub fn feedthrough(&self) -> [[f64; 2]; 3] {
+        let mut jac = self.scheme_feedthrough();
+        self.add_open_correction_slope(&mut jac, self.st.x_now, [None; 2]);
+        jac
+    }
+
+    /// The kink tables' part of the feedthrough: right after a kink (or t0) the jumps of the
+    /// higher derivatives are those of the input model of the step just done, which moves
+    /// with the master's value at its end (`d x''/d e = 2/H^2`, and with the end slope
+    /// `6/H^2`, `d x'''/d e = -12/H^3`; see `SlopeJumps::start_higher`).
+    fn add_open_correction_slope(&self, jac: &mut [[f64; 2]; 3], x: [f64; 2], slopes: [Option<f64>; 2]) {
+        let st = &self.st;
+        let Some(t) = &self.kernel.kinks else { return };
+        if st.curv_open == OpenCurvature::None || st.pending.is_none() || t.h != st.h {
+            return;
+        }
+        let (kind, level, slope) = match st.curv_open {
+            OpenCurvature::Start if st.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.start_slope),
+            OpenCurvature::Kink(i) => (KinkKind::at_level(st.kinks[i].level), st.kinks[i].level, st.kinks[i].slope),
+            _ => return,
+        };
+        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+        let Some(found) = self.slope_jumps(st.t, &sample, st.n + 1) else { return };
+        let g_on = found.hermite_g(slopes.map(|d| d.is_some())).map(|g| g != 0.0);
+        let m = st.n + 1 - level;
+        for j in 0..2 {
+            if slope[j] == 0.0 {
+                continue;
+            }
+            for part in 1..PARTS {
+                let p = part - 1;
+                let d = found.higher_e[p] + if g_on[j] { found.higher_g[p] * found.g_e } else { 0.0 };
+                let r = t.row(part, kind, m, j);
+                jac[0][j] += d * r.f1;
+                jac[1][j] += d * r.f2;
+                jac[2][j] += d * r.y;
+            }
+        }
+    }
+
+    /// [`Isolator::feedthrough`] of the scheme alone (no kink tables).
+    fn scheme_feedthrough(&self) -> [[f64; 2]; 3] {
         let level_slope = |l: &Level, j: usize| -> Outputs {
             let dy = l.dydx[j];
             let e = |i: usize| if i == j { 1.0 } else { 0.0 };
@@ -1396,6 +1520,7 @@ impl Isolator {
             _ => (None, 0.0),
         };
         // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
+        let open = self.open_curvature_now(x, slopes);
         let committed = (st.n.min(2) + 1) as usize;
         let mut pts: [Outputs; 4] = [Outputs::default(); 4];
         let mut m = 0;
@@ -1411,11 +1536,11 @@ impl Isolator {
                     o.y += comb_sources(&r.dy[j], e, g);
                 }
             }
-            pts[m] = self.corrected(o, first + m as f64);
+            pts[m] = self.corrected(o, first + m as f64, open);
             m += 1;
         }
         if let Some(nx) = next {
-            pts[m] = self.corrected(nx, (st.n + 1) as f64);
+            pts[m] = self.corrected(nx, (st.n + 1) as f64, open);
             m += 1;
         }
         if m < 2 {
@@ -1492,7 +1617,21 @@ impl Isolator {
         let hc = t_b - t_a;
         let inv_hc = 1.0 / hc;
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
-        let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false, ramp: [false; 2] };
+        // the end-slope term g H (s^{q+1} - s^q) at s = 0: x'' -2 g / H (q = 2) or 0, x'''
+        // 6 g / H^2 (q = 2) or -6 g / H^2 (q = 3)
+        let higher_g = if q == 2.0 { [-2.0 * inv_hc, 6.0 * inv_hc * inv_hc] } else { [0.0, -6.0 * inv_hc * inv_hc] };
+        let higher_e = if q == 2.0 { [2.0 * inv_hc * inv_hc, 0.0] } else { [0.0, 6.0 * inv_hc * inv_hc * inv_hc] };
+        let mut out = SlopeJumps {
+            jumps: [0.0; 2],
+            kink: [0.0; 2],
+            any: false,
+            ramp: [false; 2],
+            higher_start: [[0.0; 2]; 2],
+            higher_g,
+            higher_end: [[0.0; 2]; 2],
+            higher_e,
+            g_e: -q * inv_hc,
+        };
         let prev_jump = self.st.prev_jump;
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
@@ -1501,6 +1640,15 @@ impl Isolator {
             let jump = sample.dx[i] - left;
             let change = (sample.dx[i] - prev.dx[i]).abs();
             out.jumps[i] = jump;
+            // the model T + e s^q (+ the g term, above): at s = 0 x'' = x''_a + 2 e / H^2 and
+            // x''' = 0 (q = 2), x'' = x''_a and x''' = 6 e / H^3 (q = 3); at s = 1 x'' = x''_a +
+            // q (q - 1) e / H^2 and x''' = 0 (q = 2), 6 e / H^3 (q = 3)
+            let e_h2 = e * inv_hc * inv_hc;
+            let third = if q == 2.0 { 0.0 } else { 6.0 * e_h2 * inv_hc };
+            out.higher_start[0][i] = prev.ddx[i] + if q == 2.0 { 2.0 * e_h2 } else { 0.0 };
+            out.higher_start[1][i] = third;
+            out.higher_end[0][i] = prev.ddx[i] + q * (q - 1.0) * e_h2;
+            out.higher_end[1][i] = third;
             out.ramp[i] = e.abs() <= RAMP_REL * (sample.x[i].abs() + prev.x[i].abs() + (hc * prev.dx[i]).abs());
             // at the first node the jump before is the kink at t0 itself (handled by the
             // start-up weights): there a kink is a jump of at least half the slope
@@ -1536,6 +1684,35 @@ impl Isolator {
         }
     }
 
+    /// The open curvature (see [`OpenCurvature`]) from the master's sample at the end of the
+    /// step that started at it (`found` by `slope_jumps` at that end; `None` off the grid,
+    /// where it keeps its provisional value).
+    fn close_curvature(&mut self, found: &Option<SlopeJumps>) {
+        let open = std::mem::take(&mut self.st.curv_open);
+        let Some(j) = found else { return };
+        let right = j.start_higher([true; 2]);
+        match open {
+            OpenCurvature::None => {}
+            OpenCurvature::Start => self.st.start_higher = masked(self.st.start_slope, right, [[0.0; 2]; 2]),
+            OpenCurvature::Kink(slot) => {
+                let k = &mut self.st.kinks[slot];
+                k.higher = masked(k.slope, right, k.left);
+            }
+        }
+    }
+
+    /// The curvature of the open kink (or t0) after it if the master's sample at the current
+    /// node were `x` with `slopes` (`None`: not given), for the outputs here; `None` when no
+    /// curvature is open or the current time is not the node that ends its step.
+    fn open_curvature_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
+        if self.st.curv_open == OpenCurvature::None || self.st.pending.is_none() {
+            return None;
+        }
+        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+        let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1)?;
+        Some(found.start_higher(slopes.map(|d| d.is_some())))
+    }
+
     /// Registers a kink at the current node when the master's slope for the step starting
     /// now differs from the slope its input model had on the way in (see [`Kink`]). The
     /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
@@ -1546,8 +1723,8 @@ impl Isolator {
     /// every point) has a jump of `x'' H` at every node, `omega H` of the slope for a sine:
     /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
     /// times the jump at the node before.
-    fn detect_kink(&mut self, found: Option<SlopeJumps>) {
-        let Some(SlopeJumps { jumps, kink: slope, any, .. }) = found else { return };
+    fn detect_kink(&mut self, found: Option<SlopeJumps>, ddx: [f64; 2]) {
+        let Some(SlopeJumps { jumps, kink: slope, any, higher_end, .. }) = found else { return };
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
@@ -1558,7 +1735,12 @@ impl Isolator {
                 }
             }
             let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
-            self.st.kinks[slot] = Kink { level, slope };
+            // the higher jumps of the inputs with a kink: provisional (the master's second
+            // derivative, 0 with order 1) until the next sample (`close_curvature`)
+            let left = masked(slope, higher_end, [[0.0; 2]; 2]);
+            let higher = masked(slope, [ddx, [0.0; 2]], left);
+            self.st.kinks[slot] = Kink { level, slope, higher, left };
+            self.st.curv_open = OpenCurvature::Kink(slot);
             self.st.kinks_until = level + CORRECTION_LEN as u64;
         } else if self.st.kinks_until != 0 && self.st.n > self.st.kinks_until {
             self.st.kinks = [Kink::default(); MAX_KINKS];
@@ -1736,11 +1918,11 @@ impl Isolator {
         let len = KINK_TABLE_LEN as u64;
         if (level == len || (self.st.kinks_until != 0 && level > len)) && self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) {
             if level == len {
-                self.inject_kink(KinkKind::Start, 0, self.st.start_slope);
+                self.inject_kink(KinkKind::Start, 0, Jumps { slope: self.st.start_slope, higher: self.st.start_higher });
             }
             for k in self.st.kinks {
                 if k.level > 0 && k.level + len == level {
-                    self.inject_kink(KinkKind::at_level(k.level), k.level, k.slope);
+                    self.inject_kink(KinkKind::at_level(k.level), k.level, Jumps { slope: k.slope, higher: k.higher });
                 }
             }
         }
@@ -2305,6 +2487,7 @@ impl Isolator {
             self.st.start_shape = self.start_shape(input.dx);
             self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
             self.st.start_slope = input.dx;
+            self.st.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
         }
         let n_start = self.st.n + self.st.pending.is_some() as u64;
         // the master's slope now against the input model's at this node (n_start is the node's
@@ -2323,7 +2506,11 @@ impl Isolator {
         }
         self.st.interval = None;
         self.resp_kind = RespKind::None;
-        self.detect_kink(found);
+        self.close_curvature(&found);
+        self.detect_kink(found, input.ddx);
+        if first {
+            self.st.curv_open = OpenCurvature::Start;
+        }
         self.st.last_input = Some((t_start, *input));
         let xin = |t: f64| {
             let tau = t - t_start;
@@ -2419,7 +2606,7 @@ mod tests {
             let jac = iso.feedthrough();
             let x = iso.st.x_now;
             for j in 0..2 {
-                let dlt = 1e-7;
+                let dlt = 1e-6;
                 let mut xp = x;
                 xp[j] += dlt;
                 let mut xm = x;
@@ -2445,6 +2632,54 @@ mod tests {
         assert!(on[0][0] < -p.k1 && on[0][0] > -10.0 * p.k1, "{:e}", on[0][0]);
         iso.step_to(300.5 * h, &inp(300.0 * h)).unwrap();
         check(&iso, "between nodes");
+    }
+
+    /// Right after a kink (t0, and one in the middle of the run) the kink tables' correction
+    /// moves with the master's value (the higher derivatives of the step's input model): the
+    /// Jacobian includes that, with and without the slope at the point.
+    #[test]
+    fn feedthrough_right_after_kinks_is_the_slope_of_the_outputs() {
+        let p = Params { alpha1: 0.65, alpha2: 0.65, ..Params::default() };
+        let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+        let h = 1e-5;
+        let tk = 50.0 * h;
+        let part = |t: f64, a: f64, tc: f64| if t >= 0.0 { (a * (1.0 - (-t / tc).exp()), a / tc * (-t / tc).exp()) } else { (0.0, 0.0) };
+        let x = |t: f64| part(t, 1e-3, 1e-3).0 + part(t - tk, 5e-4, 1e-3).0;
+        let dx = |t: f64| part(t, 1e-3, 1e-3).1 + part(t - tk, 5e-4, 1e-3).1;
+        let fd = |f: &dyn Fn([f64; 2]) -> Outputs, x0: [f64; 2], j: usize| {
+            let dlt = 1e-9;
+            let (mut xp, mut xm) = (x0, x0);
+            xp[j] += dlt;
+            xm[j] -= dlt;
+            let (a, b) = (f(xp), f(xm));
+            [(a.f1 - b.f1) / (2.0 * dlt), (a.f2 - b.f2) / (2.0 * dlt), (a.y - b.y) / (2.0 * dlt)]
+        };
+        let mut checked = 0;
+        for n in 1..=52u64 {
+            let t = (n - 1) as f64 * h;
+            iso.step_to(n as f64 * h, &Input { x: [x(t), 0.0], dx: [dx(t), 0.0], ..Input::default() }).unwrap();
+            if n != 1 && n != 51 {
+                continue;
+            }
+            let xb = [x(n as f64 * h), 0.0];
+            let sl = [Some(dx(n as f64 * h)), Some(0.0)];
+            let cases: [(&str, [[f64; 2]; 3], Box<dyn Fn([f64; 2]) -> Outputs>, [f64; 2]); 2] = [
+                ("value only", iso.feedthrough(), Box::new(|xx| iso.outputs_with(xx)), iso.st.x_now),
+                ("value and slope", iso.feedthrough_with_slopes(xb, sl), Box::new(|xx| iso.outputs_with_slopes(xx, sl)), xb),
+            ];
+            let raw = iso.scheme_feedthrough();
+            for (what, jac, f, x0) in &cases {
+                let d = fd(f.as_ref(), *x0, 0);
+                for r in 0..3 {
+                    let rel = (d[r] - jac[r][0]).abs() / jac[r][0].abs().max(1e-300);
+                    assert!(rel <= 1e-6, "n = {n}, {what}: J[{r}][0] = {:e}, finite difference {:e} ({rel:e})", jac[r][0], d[r]);
+                }
+                // the tables' part is there (the scheme's alone is off by more)
+                assert!((raw[0][0] - jac[0][0]).abs() > 1e-5 * jac[0][0].abs(), "n = {n}, {what}: {:e} {:e}", raw[0][0], jac[0][0]);
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4);
     }
 
     /// `output_derivatives` against central differences in time of the outputs of a run at
