@@ -2663,7 +2663,8 @@ mod tests {
             }
             let xb = [x(n as f64 * h), 0.0];
             let sl = [Some(dx(n as f64 * h)), Some(0.0)];
-            let cases: [(&str, [[f64; 2]; 3], Box<dyn Fn([f64; 2]) -> Outputs>, [f64; 2]); 2] = [
+            type Case<'a> = (&'a str, [[f64; 2]; 3], Box<dyn Fn([f64; 2]) -> Outputs + 'a>, [f64; 2]);
+            let cases: [Case; 2] = [
                 ("value only", iso.feedthrough(), Box::new(|xx| iso.outputs_with(xx)), iso.st.x_now),
                 ("value and slope", iso.feedthrough_with_slopes(xb, sl), Box::new(|xx| iso.outputs_with_slopes(xx, sl)), xb),
             ];

@@ -161,7 +161,7 @@ impl KinkTables {
         // the probes' jump of part p: its part of the input equals the ramp's near level 2
         let amp = |part: usize| h.powi(-(part as i32));
         // exact[part][m - 1][sleeve], all parts on one Talbot contour per time
-        let mut exact: Vec<Vec<[Outputs; 2]>> = vec![Vec::with_capacity(KINK_TABLE_LEN); PARTS];
+        let mut exact: Vec<Vec<[Outputs; 2]>> = (0..PARTS).map(|_| Vec::with_capacity(KINK_TABLE_LEN)).collect();
         for m in 1..=KINK_TABLE_LEN {
             for (e, r) in exact.iter_mut().zip(RampResponse::ramps(&rr, m as f64 * h)) {
                 e.push(r.map(|[f1, f2, y]| Outputs { f1, f2, y }));
