@@ -33,7 +33,7 @@
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::kink_tables::{self, KinkKind, KinkTables, KINK_TABLE_LEN};
-use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
+use super::lanes::{detect_simd, dot, full_sum, run, update_modes, AtWidth, Simd, Width, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
 use super::weights::WeightRecursion;
@@ -395,15 +395,23 @@ impl ElementMemory {
         }
     }
 
-    /// [`ElementMemory::push`] of a level after the second with the compressed memory.
+    /// [`ElementMemory::history`] with the compressed memory at the vector width `w` (the
+    /// late path, compiled for the width: `lanes::run`).
     #[inline(always)]
-    fn push_late(&mut self, k: &ElementKernel, v: f64) {
+    fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
+        w.dot(&k.w[1..], &self.ring[self.head..self.head + RECENT]) + self.far
+    }
+
+    /// [`ElementMemory::push`] of a level after the second with the compressed memory, at the
+    /// vector width `w`.
+    #[inline(always)]
+    fn push_late_at<W: Width>(&mut self, k: &ElementKernel, v: f64, w: W) {
         let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
         let dropped = self.ring[head]; // v_{n-L}
         self.ring[head] = v;
         self.ring[head + RECENT] = v;
         self.head = head;
-        self.far = update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped, k.simd);
+        self.far = w.update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped);
     }
 
     /// Appends v_n (level n = committed + 1).
@@ -508,6 +516,55 @@ impl LateLevel {
         let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
         let force = [self.k[0] * (yn - x[0]) + self.w_unknown[0] * v[0] + known[0], self.k[1] * (yn - x[1]) + self.w_unknown[1] * v[1] + known[1]];
         (yn, v, force)
+    }
+}
+
+/// [`Isolator::advance_late`]'s loop, run at the CPU's vector width (`lanes::run`: compiled
+/// for it, with the dot products and mode updates inlined).
+struct LateRun<'a, F> {
+    iso: &'a mut Isolator,
+    last: u64,
+    xin: &'a F,
+}
+
+impl<F: Fn(f64) -> [f64; 2]> AtWidth for LateRun<'_, F> {
+    type Out = ();
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) {
+        self.iso.advance_late_at(w, self.last, self.xin)
+    }
+}
+
+/// The pushes of a late level's `v` into both elements' compressed memories
+/// (`ElementMemory::push_late_at`), at the CPU's vector width.
+struct LatePush<'a> {
+    mem: &'a mut [ElementMemory; 2],
+    el: &'a [Arc<ElementKernel>; 2],
+    v: [f64; 2],
+}
+
+impl AtWidth for LatePush<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) {
+        let [m0, m1] = self.mem;
+        m0.push_late_at(&self.el[0], self.v[0], w);
+        m1.push_late_at(&self.el[1], self.v[1], w);
+    }
+}
+
+/// Both elements' history sums of the next level with the compressed memory
+/// (`ElementMemory::history_at`), at the CPU's vector width.
+struct LateHistory<'a> {
+    mem: &'a [ElementMemory; 2],
+    el: &'a [Arc<ElementKernel>; 2],
+}
+
+impl AtWidth for LateHistory<'_> {
+    type Out = [f64; 2];
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) -> [f64; 2] {
+        [self.mem[0].history_at(&self.el[0], w), self.mem[1].history_at(&self.el[1], w)]
     }
 }
 
@@ -1710,9 +1767,8 @@ impl Isolator {
         let level = self.st.n + 1;
         if self.is_late() {
             // what `advance_late` does for one level
-            let [m0, m1] = &mut self.st.mem;
-            m0.push_late(&self.kernel.el[0], l.v[0]);
-            m1.push_late(&self.kernel.el[1], l.v[1]);
+            let el = &self.kernel.el;
+            run(el[0].simd, LatePush { mem: &mut self.st.mem, el, v: l.v });
             let st = &mut self.st;
             st.y = [l.y, st.y[0]];
             st.f = [l.out.f1 + l.out.f2, st.f[0]];
@@ -2193,7 +2249,13 @@ impl Isolator {
     /// times: [`Isolator::solve_late`] and [`Isolator::commit`] with what a late level does not
     /// need left out (no starting values, no kink table ends there: every kink is older than
     /// CORRECTION_LEN levels), the two-step state in registers.
-    fn advance_late(&mut self, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
+    fn advance_late<F: Fn(f64) -> [f64; 2]>(&mut self, last: u64, xin: &F) {
+        run(self.kernel.el[0].simd, LateRun { iso: self, last, xin });
+    }
+
+    /// [`Isolator::advance_late`] at the vector width `w` (compiled for it: `LateRun`).
+    #[inline(always)]
+    fn advance_late_at<W: Width>(&mut self, w: W, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
         debug_assert!(self.is_late());
         let (t0, h) = (self.st.t0, self.st.h);
         let c = self.late;
@@ -2208,10 +2270,10 @@ impl Isolator {
         let mut n = self.st.n;
         while n < last {
             let x = xin(t0 + (n + 1) as f64 * h);
-            let known = [ch[0] * m0.history(k0, Memory::Compressed), ch[1] * m1.history(k1, Memory::Compressed)];
+            let known = [ch[0] * m0.history_at(k0, w), ch[1] * m1.history_at(k1, w)];
             let (yn, v, [f1, f2]) = c.solve(x, known, y, f, u0, m);
-            m0.push_late(k0, v[0]);
-            m1.push_late(k1, v[1]);
+            m0.push_late_at(k0, v[0], w);
+            m1.push_late_at(k1, v[1], w);
             y = [yn, y[0]];
             f = [f1 + f2, f[0]];
             outs = [outs[1], outs[2], Outputs { f1, f2, y: yn }];
@@ -2227,8 +2289,12 @@ impl Isolator {
     fn solve_late(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
         let c = &self.late;
-        let memory = st.settings.memory;
-        let known = [0, 1].map(|i| st.ch[i] * st.mem[i].history(&self.kernel.el[i], memory));
+        let el = &self.kernel.el;
+        let history = match st.settings.memory {
+            Memory::Compressed => run(el[0].simd, LateHistory { mem: &st.mem, el }),
+            Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full)),
+        };
+        let known = [st.ch[0] * history[0], st.ch[1] * history[1]];
         let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }

@@ -126,6 +126,7 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
+    #[inline]
     pub unsafe fn dot_avx512(a: &[f64], b: &[f64]) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
         // SAFETY: see the module doc
@@ -136,18 +137,31 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
+    #[inline]
     pub unsafe fn update_modes_avx512(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        // SAFETY: this function has AVX-512F
+        unsafe { update_modes_avx512_inline(modes, d, c, v) }
+    }
+
+    /// The body of [`update_modes_avx512`], for `super::Avx512` within `super::run` (see
+    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX-512F).
+    #[inline(always)]
+    pub unsafe fn update_modes_avx512_inline(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
         let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
-        let vv = _mm512_set1_pd(v);
+        // SAFETY: the CPU has AVX-512F (the caller's contract)
+        let vv = unsafe { _mm512_set1_pd(v) };
+        // SAFETY: as above
+        let z = unsafe { _mm512_setzero_pd() };
         // SAFETY: see the module doc
-        let (a0, a1, a2, a3) = chains!(modes.len() / LANES, _mm512_setzero_pd(), |acc, j| unsafe {
+        let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
             let o = j * LANES;
             let nk = _mm512_loadu_pd(pm.add(o));
             let nk = _mm512_add_pd(nk, _mm512_sub_pd(vv, _mm512_mul_pd(_mm512_loadu_pd(pd.add(o)), nk)));
             _mm512_storeu_pd(pm.add(o), nk);
             _mm512_add_pd(acc, _mm512_mul_pd(_mm512_loadu_pd(pc.add(o)), nk))
         });
-        tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)))
+        // SAFETY: as above
+        unsafe { tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3))) }
     }
 
     #[target_feature(enable = "avx2")]
@@ -167,6 +181,7 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2")]
+    #[inline]
     pub unsafe fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
         let z = Pair(_mm256_setzero_pd(), _mm256_setzero_pd());
@@ -182,10 +197,25 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2")]
+    #[inline]
     pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        // SAFETY: this function has AVX2
+        unsafe { update_modes_avx2_inline(modes, d, c, v) }
+    }
+
+    /// The body of [`update_modes_avx2`], without the target feature so that it can be
+    /// `inline(always)`: inside code compiled with AVX2 as a whole (`super::Avx2` within
+    /// `super::run`) it and its intrinsics inline, which saves the call and the spills around
+    /// it (~30 instructions per use; `#[inline]` on the target-feature function was not taken
+    /// there). Elsewhere the intrinsics stay calls: correct, only slow.
+    /// SAFETY: as the module doc (the CPU has AVX2).
+    #[inline(always)]
+    pub unsafe fn update_modes_avx2_inline(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
         let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
-        let vv = _mm256_set1_pd(v);
-        let z = Pair(_mm256_setzero_pd(), _mm256_setzero_pd());
+        // SAFETY: the CPU has AVX2 (the caller's contract)
+        let vv = unsafe { _mm256_set1_pd(v) };
+        // SAFETY: as above
+        let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
             let half = |o: usize| {
@@ -197,8 +227,11 @@ mod x86 {
             let o = j * LANES;
             add_pair(acc, Pair(half(o), half(o + 4)))
         });
-        let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
-        tree256(s.0, s.1)
+        // SAFETY: as above
+        unsafe {
+            let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+            tree256(s.0, s.1)
+        }
     }
 }
 
@@ -233,6 +266,111 @@ pub fn update_modes(modes: &mut [f64], d: &[f64], c: &[f64], v: f64, simd: Simd)
         Simd::Avx2 => unsafe { x86::update_modes_avx2(modes, d, c, v) },
         _ => update_modes_base(modes, d, c, v),
     }
+}
+
+/// A vector width the CPU has, as a value: the two hot loops at that width. Code generic over
+/// it and started by [`run`] is compiled for that width as a whole, so the loops inline into
+/// it (no call, no dispatch on `Simd` per use). The values exist only where the CPU has the
+/// width (`run` makes them from `detect_simd`'s answer), which makes their methods safe.
+pub trait Width: Copy {
+    /// [`dot`] at this width.
+    fn dot(self, a: &[f64], b: &[f64]) -> f64;
+    /// [`update_modes`] at this width.
+    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64;
+}
+
+/// The portable code.
+#[derive(Clone, Copy, Debug)]
+pub struct Portable;
+
+impl Width for Portable {
+    #[inline(always)]
+    fn dot(self, a: &[f64], b: &[f64]) -> f64 {
+        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        dot_base(a, b)
+    }
+    #[inline(always)]
+    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        update_modes_base(modes, d, c, v)
+    }
+}
+
+/// AVX2 (made only by [`run`] on a CPU that has it).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
+pub struct Avx2(());
+
+#[cfg(target_arch = "x86_64")]
+impl Width for Avx2 {
+    #[inline(always)]
+    fn dot(self, a: &[f64], b: &[f64]) -> f64 {
+        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        // SAFETY: an Avx2 value exists only on a CPU with AVX2 (`run`); lengths checked above
+        unsafe { x86::dot_avx2(a, b) }
+    }
+    #[inline(always)]
+    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        // SAFETY: as in `dot` (inlined into `run_avx2`, compiled with AVX2)
+        unsafe { x86::update_modes_avx2_inline(modes, d, c, v) }
+    }
+}
+
+/// AVX-512 (made only by [`run`] on a CPU that has it).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
+pub struct Avx512(());
+
+#[cfg(target_arch = "x86_64")]
+impl Width for Avx512 {
+    #[inline(always)]
+    fn dot(self, a: &[f64], b: &[f64]) -> f64 {
+        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        // SAFETY: an Avx512 value exists only on a CPU with AVX-512F (`run`); lengths checked above
+        unsafe { x86::dot_avx512(a, b) }
+    }
+    #[inline(always)]
+    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        // SAFETY: as in `dot` (inlined into `run_avx512`, compiled with AVX-512F)
+        unsafe { x86::update_modes_avx512_inline(modes, d, c, v) }
+    }
+}
+
+/// Work generic over the vector width, started by [`run`] (a closure cannot be generic).
+pub trait AtWidth {
+    type Out;
+    /// The work at width `w`; mark it `#[inline(always)]`, so that it is compiled inside the
+    /// width's entry point of [`run`].
+    fn at<W: Width>(self, w: W) -> Self::Out;
+}
+
+/// Runs `work` compiled for the vector width `simd` (from `detect_simd`: the CPU has it).
+/// Same arithmetic at every width (the module doc), so the same bits.
+#[inline]
+pub fn run<F: AtWidth>(simd: Simd, work: F) -> F::Out {
+    match simd {
+        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports.
+        #[cfg(target_arch = "x86_64")]
+        Simd::Avx512 => unsafe { run_avx512(work) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Simd::Avx2 => unsafe { run_avx2(work) },
+        _ => work.at(Portable),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run_avx2<F: AtWidth>(work: F) -> F::Out {
+    work.at(Avx2(()))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run_avx512<F: AtWidth>(work: F) -> F::Out {
+    work.at(Avx512(()))
 }
 
 /// Full-memory history `sum_{j=1}^{n} w_j v_{n-j}` (v holds v_1..v_n at indices 0..n-1, so
