@@ -414,6 +414,16 @@ impl ElementMemory {
         self.far = w.update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped);
     }
 
+    /// Adds `d` to the value of age `age` (< RECENT; 0: the newest) in the recent window.
+    #[inline]
+    fn add_recent(&mut self, age: usize, d: f64) {
+        // head + age < 2 RECENT: a subtraction, not a division
+        let r = self.head + age;
+        let r = if r >= RECENT { r - RECENT } else { r };
+        self.ring[r] += d;
+        self.ring[r + RECENT] += d;
+    }
+
     /// Appends v_n (level n = committed + 1).
     fn push(&mut self, k: &ElementKernel, memory: Memory, v: f64, level: u64) {
         if level <= 2 {
@@ -1997,23 +2007,23 @@ impl Isolator {
         let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
         let n = self.st.n;
         let idx = |level: u64| (level - n_start - 1) as usize;
-        let memory = self.st.settings.memory;
-        for lv in n_start + 1..=n {
-            let j = idx(lv);
-            for i in 0..2 {
-                let d = comb(&iv.dv[j][i]);
-                let mem = &mut self.st.mem[i];
-                match memory {
-                    Memory::Compressed => {
-                        if n - lv < RECENT as u64 {
-                            // head + age < 2 RECENT: a subtraction, not a division
-                            let r = mem.head + (n - lv) as usize;
-                            let r = if r >= RECENT { r - RECENT } else { r };
-                            mem.ring[r] += d;
-                            mem.ring[r + RECENT] += d;
+        match self.st.settings.memory {
+            Memory::Compressed => {
+                // the levels still in the recent window, newest (age 0) first
+                let first = (n_start + 1).max((n + 1).saturating_sub(RECENT as u64));
+                if first <= n {
+                    for (i, mem) in self.st.mem.iter_mut().enumerate() {
+                        for (age, dv) in iv.dv[idx(first)..=idx(n)].iter().rev().enumerate() {
+                            mem.add_recent(age, comb(&dv[i]));
                         }
                     }
-                    Memory::Full => mem.all[lv as usize - 1] += d,
+                }
+            }
+            Memory::Full => {
+                for lv in n_start + 1..=n {
+                    for (i, mem) in self.st.mem.iter_mut().enumerate() {
+                        mem.all[lv as usize - 1] += comb(&iv.dv[idx(lv)][i]);
+                    }
                 }
             }
         }
