@@ -553,7 +553,7 @@ impl Model {
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
         let (horizon, stop) = (self.horizon, self.stop_time);
-        iso.step_to(t + h, &input).map_err(|e| match e {
+        iso.advance_to(t + h, &input).map_err(|e| match e {
             // without horizon and stop time the stepper's default design horizon applies
             Error::Step { ref reason, .. } if reason.contains("design horizon") && horizon == 0.0 && stop.is_none() => FmiError::arg(format!(
                 "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",

@@ -1551,7 +1551,8 @@ impl Isolator {
     /// the input model of the step that led there, and which of them are kinks (see
     /// [`Isolator::detect_kink`]); `None` off the grid, at t0 or without a step before.
     fn slope_jumps(&self, t_b: f64, sample: &Input, n: u64) -> Option<SlopeJumps> {
-        let (t_a, prev) = self.st.last_input?;
+        let (t_a, prev) = self.st.last_input.as_ref()?;
+        let t_a = *t_a;
         let node = self.grid_time(n);
         if n == 0 || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
             return None;
@@ -2329,6 +2330,20 @@ impl Isolator {
     /// master that computes its communication points as `t0 + k H` passes them here so no
     /// rounding accumulates in the time either.
     pub fn step_to(&mut self, t_end: f64, input: &Input) -> Result<Outputs, Error> {
+        self.advance(t_end, input)?;
+        Ok(self.outputs())
+    }
+
+    /// [`Isolator::step_to`] without computing the outputs at `t_end` (for callers that read
+    /// them later with the master's values at the point, as the FMU does).
+    pub fn advance_to(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
+        self.advance(t_end, input)
+    }
+
+    /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`] (inlined into both, so
+    /// neither pays for a call and a `Result` passed through memory).
+    #[inline(always)]
+    fn advance(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
         let t_start = self.st.t;
         let dt = t_end - t_start;
         if !(dt.is_finite() && dt > 0.0) {
@@ -2394,7 +2409,9 @@ impl Isolator {
             // with a kink here (its slope change starts the kink correction instead)
             let g = self.end_slope_mismatch(&found);
             let lvl = if p.x == input.x && g == [0.0, 0.0] { p } else { self.pending_with(&p, input.x, g) };
-            self.apply_interval(input.x, p.x, g);
+            if self.st.interval.is_some() {
+                self.apply_interval(input.x, p.x, g);
+            }
             self.commit(lvl);
         }
         self.st.interval = None;
@@ -2441,7 +2458,7 @@ impl Isolator {
         }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
-        Ok(self.outputs())
+        Ok(())
     }
 }
 
