@@ -33,7 +33,7 @@
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::kink_tables::{self, Higher, Jumps, KinkKind, KinkTables, KINK_TABLE_LEN, PARTS};
-use super::lanes::{detect_simd, dot, full_sum, update_modes, Simd, LANES};
+use super::lanes::{detect_simd, dot, full_sum, run, update_modes, AtWidth, Simd, Width, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
 use super::weights::WeightRecursion;
@@ -395,15 +395,33 @@ impl ElementMemory {
         }
     }
 
-    /// [`ElementMemory::push`] of a level after the second with the compressed memory.
+    /// [`ElementMemory::history`] with the compressed memory at the vector width `w` (the
+    /// late path, compiled for the width: `lanes::run`).
     #[inline(always)]
-    fn push_late(&mut self, k: &ElementKernel, v: f64) {
+    fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
+        w.dot(&k.w[1..], &self.ring[self.head..self.head + RECENT]) + self.far
+    }
+
+    /// [`ElementMemory::push`] of a level after the second with the compressed memory, at the
+    /// vector width `w`.
+    #[inline(always)]
+    fn push_late_at<W: Width>(&mut self, k: &ElementKernel, v: f64, w: W) {
         let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
         let dropped = self.ring[head]; // v_{n-L}
         self.ring[head] = v;
         self.ring[head + RECENT] = v;
         self.head = head;
-        self.far = update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped, k.simd);
+        self.far = w.update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped);
+    }
+
+    /// Adds `d` to the value of age `age` (< RECENT; 0: the newest) in the recent window.
+    #[inline]
+    fn add_recent(&mut self, age: usize, d: f64) {
+        // head + age < 2 RECENT: a subtraction, not a division
+        let r = self.head + age;
+        let r = if r >= RECENT { r - RECENT } else { r };
+        self.ring[r] += d;
+        self.ring[r + RECENT] += d;
     }
 
     /// Appends v_n (level n = committed + 1).
@@ -508,6 +526,55 @@ impl LateLevel {
         let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
         let force = [self.k[0] * (yn - x[0]) + self.w_unknown[0] * v[0] + known[0], self.k[1] * (yn - x[1]) + self.w_unknown[1] * v[1] + known[1]];
         (yn, v, force)
+    }
+}
+
+/// [`Isolator::advance_late`]'s loop, run at the CPU's vector width (`lanes::run`: compiled
+/// for it, with the dot products and mode updates inlined).
+struct LateRun<'a, F> {
+    iso: &'a mut Isolator,
+    last: u64,
+    xin: &'a F,
+}
+
+impl<F: Fn(f64) -> [f64; 2]> AtWidth for LateRun<'_, F> {
+    type Out = ();
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) {
+        self.iso.advance_late_at(w, self.last, self.xin)
+    }
+}
+
+/// The pushes of a late level's `v` into both elements' compressed memories
+/// (`ElementMemory::push_late_at`), at the CPU's vector width.
+struct LatePush<'a> {
+    mem: &'a mut [ElementMemory; 2],
+    el: &'a [Arc<ElementKernel>; 2],
+    v: [f64; 2],
+}
+
+impl AtWidth for LatePush<'_> {
+    type Out = ();
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) {
+        let [m0, m1] = self.mem;
+        m0.push_late_at(&self.el[0], self.v[0], w);
+        m1.push_late_at(&self.el[1], self.v[1], w);
+    }
+}
+
+/// Both elements' history sums of the next level with the compressed memory
+/// (`ElementMemory::history_at`), at the CPU's vector width.
+struct LateHistory<'a> {
+    mem: &'a [ElementMemory; 2],
+    el: &'a [Arc<ElementKernel>; 2],
+}
+
+impl AtWidth for LateHistory<'_> {
+    type Out = [f64; 2];
+    #[inline(always)]
+    fn at<W: Width>(self, w: W) -> [f64; 2] {
+        [self.mem[0].history_at(&self.el[0], w), self.mem[1].history_at(&self.el[1], w)]
     }
 }
 
@@ -1609,7 +1676,8 @@ impl Isolator {
     /// the input model of the step that led there, and which of them are kinks (see
     /// [`Isolator::detect_kink`]); `None` off the grid, at t0 or without a step before.
     fn slope_jumps(&self, t_b: f64, sample: &Input, n: u64) -> Option<SlopeJumps> {
-        let (t_a, prev) = self.st.last_input?;
+        let (t_a, prev) = self.st.last_input.as_ref()?;
+        let t_a = *t_a;
         let node = self.grid_time(n);
         if n == 0 || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
             return None;
@@ -1892,9 +1960,8 @@ impl Isolator {
         let level = self.st.n + 1;
         if self.is_late() {
             // what `advance_late` does for one level
-            let [m0, m1] = &mut self.st.mem;
-            m0.push_late(&self.kernel.el[0], l.v[0]);
-            m1.push_late(&self.kernel.el[1], l.v[1]);
+            let el = &self.kernel.el;
+            run(el[0].simd, LatePush { mem: &mut self.st.mem, el, v: l.v });
             let st = &mut self.st;
             st.y = [l.y, st.y[0]];
             st.f = [l.out.f1 + l.out.f2, st.f[0]];
@@ -2123,23 +2190,23 @@ impl Isolator {
         let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
         let n = self.st.n;
         let idx = |level: u64| (level - n_start - 1) as usize;
-        let memory = self.st.settings.memory;
-        for lv in n_start + 1..=n {
-            let j = idx(lv);
-            for i in 0..2 {
-                let d = comb(&iv.dv[j][i]);
-                let mem = &mut self.st.mem[i];
-                match memory {
-                    Memory::Compressed => {
-                        if n - lv < RECENT as u64 {
-                            // head + age < 2 RECENT: a subtraction, not a division
-                            let r = mem.head + (n - lv) as usize;
-                            let r = if r >= RECENT { r - RECENT } else { r };
-                            mem.ring[r] += d;
-                            mem.ring[r + RECENT] += d;
+        match self.st.settings.memory {
+            Memory::Compressed => {
+                // the levels still in the recent window, newest (age 0) first
+                let first = (n_start + 1).max((n + 1).saturating_sub(RECENT as u64));
+                if first <= n {
+                    for (i, mem) in self.st.mem.iter_mut().enumerate() {
+                        for (age, dv) in iv.dv[idx(first)..=idx(n)].iter().rev().enumerate() {
+                            mem.add_recent(age, comb(&dv[i]));
                         }
                     }
-                    Memory::Full => mem.all[lv as usize - 1] += d,
+                }
+            }
+            Memory::Full => {
+                for lv in n_start + 1..=n {
+                    for (i, mem) in self.st.mem.iter_mut().enumerate() {
+                        mem.all[lv as usize - 1] += comb(&iv.dv[idx(lv)][i]);
+                    }
                 }
             }
         }
@@ -2375,7 +2442,13 @@ impl Isolator {
     /// times: [`Isolator::solve_late`] and [`Isolator::commit`] with what a late level does not
     /// need left out (no starting values, no kink table ends there: every kink is older than
     /// CORRECTION_LEN levels), the two-step state in registers.
-    fn advance_late(&mut self, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
+    fn advance_late<F: Fn(f64) -> [f64; 2]>(&mut self, last: u64, xin: &F) {
+        run(self.kernel.el[0].simd, LateRun { iso: self, last, xin });
+    }
+
+    /// [`Isolator::advance_late`] at the vector width `w` (compiled for it: `LateRun`).
+    #[inline(always)]
+    fn advance_late_at<W: Width>(&mut self, w: W, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
         debug_assert!(self.is_late());
         let (t0, h) = (self.st.t0, self.st.h);
         let c = self.late;
@@ -2390,10 +2463,10 @@ impl Isolator {
         let mut n = self.st.n;
         while n < last {
             let x = xin(t0 + (n + 1) as f64 * h);
-            let known = [ch[0] * m0.history(k0, Memory::Compressed), ch[1] * m1.history(k1, Memory::Compressed)];
+            let known = [ch[0] * m0.history_at(k0, w), ch[1] * m1.history_at(k1, w)];
             let (yn, v, [f1, f2]) = c.solve(x, known, y, f, u0, m);
-            m0.push_late(k0, v[0]);
-            m1.push_late(k1, v[1]);
+            m0.push_late_at(k0, v[0], w);
+            m1.push_late_at(k1, v[1], w);
             y = [yn, y[0]];
             f = [f1 + f2, f[0]];
             outs = [outs[1], outs[2], Outputs { f1, f2, y: yn }];
@@ -2409,8 +2482,12 @@ impl Isolator {
     fn solve_late(&self, x: [f64; 2]) -> Level {
         let st = &self.st;
         let c = &self.late;
-        let memory = st.settings.memory;
-        let known = [0, 1].map(|i| st.ch[i] * st.mem[i].history(&self.kernel.el[i], memory));
+        let el = &self.kernel.el;
+        let history = match st.settings.memory {
+            Memory::Compressed => run(el[0].simd, LateHistory { mem: &st.mem, el }),
+            Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full)),
+        };
+        let known = [st.ch[0] * history[0], st.ch[1] * history[1]];
         let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }
@@ -2435,6 +2512,20 @@ impl Isolator {
     /// master that computes its communication points as `t0 + k H` passes them here so no
     /// rounding accumulates in the time either.
     pub fn step_to(&mut self, t_end: f64, input: &Input) -> Result<Outputs, Error> {
+        self.advance(t_end, input)?;
+        Ok(self.outputs())
+    }
+
+    /// [`Isolator::step_to`] without computing the outputs at `t_end` (for callers that read
+    /// them later with the master's values at the point, as the FMU does).
+    pub fn advance_to(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
+        self.advance(t_end, input)
+    }
+
+    /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`] (inlined into both, so
+    /// neither pays for a call and a `Result` passed through memory).
+    #[inline(always)]
+    fn advance(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
         let t_start = self.st.t;
         let dt = t_end - t_start;
         if !(dt.is_finite() && dt > 0.0) {
@@ -2501,7 +2592,9 @@ impl Isolator {
             // with a kink here (its slope change starts the kink correction instead)
             let g = self.end_slope_mismatch(&found);
             let lvl = if p.x == input.x && g == [0.0, 0.0] { p } else { self.pending_with(&p, input.x, g) };
-            self.apply_interval(input.x, p.x, g);
+            if self.st.interval.is_some() {
+                self.apply_interval(input.x, p.x, g);
+            }
             self.commit(lvl);
         }
         self.st.interval = None;
@@ -2552,7 +2645,7 @@ impl Isolator {
         }
         self.st.t = t_end;
         self.st.x_now = xin(t_end);
-        Ok(self.outputs())
+        Ok(())
     }
 }
 
