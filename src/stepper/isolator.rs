@@ -738,15 +738,58 @@ struct SlopeJumps {
     /// rounding, RAMP_REL): it declared the input linear over the step (a master that sends
     /// secant slopes), which the end slope must not bend
     ramp: [bool; 2],
-    /// the step's input model's second and third derivatives at its start without the
-    /// end-slope term, the factors of that term in them, and both at its end without it (a
-    /// kink at the end)
-    higher_start: Higher,
-    higher_g: [f64; PARTS - 1],
-    higher_end: Higher,
-    /// `d higher_start / d e` and `d g / d e` (`-q/H`): how they move with the end value
-    higher_e: [f64; PARTS - 1],
-    g_e: f64,
+    /// the step's input model (for its higher derivatives, `SlopeJumps::start_higher`)
+    model: StepModel,
+}
+
+/// What the higher derivatives of a step's input model `T + e s^q + g H (s^{q+1} - s^q)`
+/// (`interval_response`) need: the end-value mismatch `e`, the sample's `x''` at the start,
+/// `q` and `1/H`.
+#[derive(Clone, Copy)]
+struct StepModel {
+    e: [f64; 2],
+    ddx: [f64; 2],
+    q: f64,
+    inv_h: f64,
+}
+
+impl StepModel {
+    /// `x''`, `x'''` at the step's start without the end-slope term: `x''_a + 2 e / H^2` and
+    /// 0 (q = 2), `x''_a` and `6 e / H^3` (q = 3).
+    fn start(&self) -> Higher {
+        let (h1, h2) = (self.inv_h, self.inv_h * self.inv_h);
+        if self.q == 2.0 {
+            [[0, 1].map(|i| self.ddx[i] + 2.0 * self.e[i] * h2), [0.0; 2]]
+        } else {
+            [self.ddx, [0, 1].map(|i| 6.0 * self.e[i] * h2 * h1)]
+        }
+    }
+
+    /// `x''`, `x'''` at the step's end without the end-slope term (a kink there):
+    /// `x''_a + q (q - 1) e / H^2`, and 0 (q = 2) or `6 e / H^3` (q = 3).
+    fn end(&self) -> Higher {
+        let (h1, h2) = (self.inv_h, self.inv_h * self.inv_h);
+        let third = if self.q == 2.0 { [0.0; 2] } else { [0, 1].map(|i| 6.0 * self.e[i] * h2 * h1) };
+        [[0, 1].map(|i| self.ddx[i] + self.q * (self.q - 1.0) * self.e[i] * h2), third]
+    }
+
+    /// The end-slope term's part of `x''`, `x'''` at the start per unit `g`: `-2/H`, `6/H^2`
+    /// (q = 2), `0`, `-6/H^2` (q = 3).
+    fn per_g(&self) -> [f64; PARTS - 1] {
+        let h2 = self.inv_h * self.inv_h;
+        if self.q == 2.0 {
+            [-2.0 * self.inv_h, 6.0 * h2]
+        } else {
+            [0.0, -6.0 * h2]
+        }
+    }
+
+    /// `d start / d e` (2/H^2, 0 for q = 2; 0, 6/H^3 for q = 3) and `d g / d e` (`-q/H`).
+    fn per_e(&self) -> ([f64; PARTS - 1], f64) {
+        let h2 = self.inv_h * self.inv_h;
+        let d = if self.q == 2.0 { [2.0 * h2, 0.0] } else { [0.0, 6.0 * h2 * self.inv_h] };
+        (d, -self.q * self.inv_h)
+    }
 }
 
 impl SlopeJumps {
@@ -762,7 +805,8 @@ impl SlopeJumps {
     /// third derivative).
     fn start_higher(&self, known: [bool; 2]) -> Higher {
         let g = self.hermite_g(known);
-        [0, 1].map(|p| [0, 1].map(|i| self.higher_start[p][i] + self.higher_g[p] * g[i]))
+        let (start, per_g) = (self.model.start(), self.model.per_g());
+        [0, 1].map(|p| [0, 1].map(|i| start[p][i] + per_g[p] * g[i]))
     }
 }
 
@@ -1349,6 +1393,10 @@ impl Isolator {
     /// current node (`open_curvature_now`), `None` for its provisional value.
     fn corrected(&self, mut o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
         let st = &self.st;
+        // past the table of t0 (level >= n >= its length) with no kink active: nothing to add
+        if st.kinks_until == 0 && st.n >= KINK_TABLE_LEN as u64 {
+            return o;
+        }
         let Some(t) = &self.kernel.kinks else { return o };
         let start = level <= KINK_TABLE_LEN as f64;
         if !(start || st.kinks_until != 0) || t.h != st.h {
@@ -1501,6 +1549,7 @@ impl Isolator {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
         let Some(found) = self.slope_jumps(st.t, &sample, st.n + 1) else { return };
         let g_on = found.hermite_g(slopes.map(|d| d.is_some())).map(|g| g != 0.0);
+        let ((per_e, g_e), per_g) = (found.model.per_e(), found.model.per_g());
         let m = st.n + 1 - level;
         for j in 0..2 {
             if slope[j] == 0.0 {
@@ -1508,7 +1557,7 @@ impl Isolator {
             }
             for part in 1..PARTS {
                 let p = part - 1;
-                let d = found.higher_e[p] + if g_on[j] { found.higher_g[p] * found.g_e } else { 0.0 };
+                let d = per_e[p] + if g_on[j] { per_g[p] * g_e } else { 0.0 };
                 let r = t.row(part, kind, m, j);
                 jac[0][j] += d * r.f1;
                 jac[1][j] += d * r.f2;
@@ -1685,21 +1734,8 @@ impl Isolator {
         let hc = t_b - t_a;
         let inv_hc = 1.0 / hc;
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
-        // the end-slope term g H (s^{q+1} - s^q) at s = 0: x'' -2 g / H (q = 2) or 0, x'''
-        // 6 g / H^2 (q = 2) or -6 g / H^2 (q = 3)
-        let higher_g = if q == 2.0 { [-2.0 * inv_hc, 6.0 * inv_hc * inv_hc] } else { [0.0, -6.0 * inv_hc * inv_hc] };
-        let higher_e = if q == 2.0 { [2.0 * inv_hc * inv_hc, 0.0] } else { [0.0, 6.0 * inv_hc * inv_hc * inv_hc] };
-        let mut out = SlopeJumps {
-            jumps: [0.0; 2],
-            kink: [0.0; 2],
-            any: false,
-            ramp: [false; 2],
-            higher_start: [[0.0; 2]; 2],
-            higher_g,
-            higher_end: [[0.0; 2]; 2],
-            higher_e,
-            g_e: -q * inv_hc,
-        };
+        let model = StepModel { e: [0.0; 2], ddx: prev.ddx, q, inv_h: inv_hc };
+        let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false, ramp: [false; 2], model };
         let prev_jump = self.st.prev_jump;
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
@@ -1708,15 +1744,7 @@ impl Isolator {
             let jump = sample.dx[i] - left;
             let change = (sample.dx[i] - prev.dx[i]).abs();
             out.jumps[i] = jump;
-            // the model T + e s^q (+ the g term, above): at s = 0 x'' = x''_a + 2 e / H^2 and
-            // x''' = 0 (q = 2), x'' = x''_a and x''' = 6 e / H^3 (q = 3); at s = 1 x'' = x''_a +
-            // q (q - 1) e / H^2 and x''' = 0 (q = 2), 6 e / H^3 (q = 3)
-            let e_h2 = e * inv_hc * inv_hc;
-            let third = if q == 2.0 { 0.0 } else { 6.0 * e_h2 * inv_hc };
-            out.higher_start[0][i] = prev.ddx[i] + if q == 2.0 { 2.0 * e_h2 } else { 0.0 };
-            out.higher_start[1][i] = third;
-            out.higher_end[0][i] = prev.ddx[i] + q * (q - 1.0) * e_h2;
-            out.higher_end[1][i] = third;
+            out.model.e[i] = e;
             out.ramp[i] = e.abs() <= RAMP_REL * (sample.x[i].abs() + prev.x[i].abs() + (hc * prev.dx[i]).abs());
             // at the first node the jump before is the kink at t0 itself (handled by the
             // start-up weights): there a kink is a jump of at least half the slope
@@ -1755,7 +1783,11 @@ impl Isolator {
     /// The open curvature (see [`OpenCurvature`]) from the master's sample at the end of the
     /// step that started at it (`found` by `slope_jumps` at that end; `None` off the grid,
     /// where it keeps its provisional value).
+    #[inline]
     fn close_curvature(&mut self, found: &Option<SlopeJumps>) {
+        if self.st.curv_open == OpenCurvature::None {
+            return;
+        }
         let open = std::mem::take(&mut self.st.curv_open);
         let Some(j) = found else { return };
         let right = j.start_higher([true; 2]);
@@ -1792,7 +1824,7 @@ impl Isolator {
     /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
     /// times the jump at the node before.
     fn detect_kink(&mut self, found: Option<SlopeJumps>, ddx: [f64; 2]) {
-        let Some(SlopeJumps { jumps, kink: slope, any, higher_end, .. }) = found else { return };
+        let Some(SlopeJumps { jumps, kink: slope, any, model, .. }) = found else { return };
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
@@ -1805,7 +1837,7 @@ impl Isolator {
             let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
             // the higher jumps of the inputs with a kink: provisional (the master's second
             // derivative, 0 with order 1) until the next sample (`close_curvature`)
-            let left = masked(slope, higher_end, [[0.0; 2]; 2]);
+            let left = masked(slope, model.end(), [[0.0; 2]; 2]);
             let higher = masked(slope, [ddx, [0.0; 2]], left);
             self.st.kinks[slot] = Kink { level, slope, higher, left };
             self.st.curv_open = OpenCurvature::Kink(slot);
