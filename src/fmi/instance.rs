@@ -140,6 +140,7 @@ pub fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
 /// # Safety
 /// `c` is NULL or a pointer returned by [`instantiate`] and not yet freed, and no other
 /// reference to that instance is alive during the call (FMI 2.0: one thread at a time).
+#[inline(always)]
 pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
     // one catch_unwind on the path every call takes; the rare paths are #[cold] functions
     let r = catch_unwind(AssertUnwindSafe(|| {
@@ -220,11 +221,21 @@ unsafe fn caught_panic(c: fmi2Component, f: Func, p: Box<dyn Any + Send>) -> fmi
     })
 }
 
-fn check_len<T>(n: usize) -> FmiResult<()> {
-    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        Err(FmiError::arg(format!("nvr = {n} is too large")))
+/// Whether `n` elements of `T` fit in a slice (`n * size_of::<T>() <= isize::MAX`).
+#[inline(always)]
+fn len_ok<T>(n: usize) -> bool {
+    n <= isize::MAX as usize / std::mem::size_of::<T>().max(1)
+}
+
+/// The error of an array argument that is NULL with n > 0, or too long for a slice (off the
+/// hot path: the message is built only here).
+#[cold]
+#[inline(never)]
+fn bad_array(null: bool, n: usize, what: &str) -> FmiError {
+    if null {
+        FmiError::arg(format!("{what} is NULL but nvr = {n}"))
     } else {
-        Ok(())
+        FmiError::arg(format!("nvr = {n} is too large"))
     }
 }
 
@@ -232,13 +243,13 @@ fn check_len<T>(n: usize) -> FmiResult<()> {
 ///
 /// # Safety
 /// A non-NULL `p` points to `n` valid elements that are not written during `'a`.
+#[inline(always)]
 pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
     if n == 0 {
         Ok(&[])
-    } else if p.is_null() {
-        Err(FmiError::arg(format!("{what} is NULL but nvr = {n}")))
+    } else if p.is_null() || !len_ok::<T>(n) {
+        Err(bad_array(p.is_null(), n, what))
     } else {
-        check_len::<T>(n)?;
         // SAFETY: non-NULL, `n` elements by the caller's contract, `n * size_of::<T>()`
         // checked against isize::MAX above.
         Ok(unsafe { std::slice::from_raw_parts(p, n) })
@@ -249,13 +260,13 @@ pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResul
 ///
 /// # Safety
 /// A non-NULL `p` points to `n` valid, writable elements not otherwise referenced during `'a`.
+#[inline(always)]
 pub(crate) unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
     if n == 0 {
         Ok(&mut [])
-    } else if p.is_null() {
-        Err(FmiError::arg(format!("{what} is NULL but nvr = {n}")))
+    } else if p.is_null() || !len_ok::<T>(n) {
+        Err(bad_array(p.is_null(), n, what))
     } else {
-        check_len::<T>(n)?;
         // SAFETY: as in `slice`, and the elements are writable and unaliased by the contract.
         Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
