@@ -51,6 +51,10 @@ const CAPABILITIES: &[(&str, &str)] = &[
     ("canRunAsynchronuously", "false"),
 ];
 
+/// The largest value reference + 1 for which the lookup of a base type is generated as a
+/// table indexed by the value reference (above: a `match`).
+const DIRECT_INDEX_MAX: usize = 4096;
+
 /// Log categories the Rust side uses (src/fmi/logger.rs).
 const USED_CATEGORIES: &[&str] = &["logEvents", "logStatusError", "logAll"];
 
@@ -409,18 +413,43 @@ fn generate(d: &Description, root: &Root, gen_vars: &str, by_name: &HashMap<&str
     g.push_str(gen_vars);
     writeln!(g, "];").unwrap();
     for bt in ["Real", "Integer"] {
+        // (value reference, index in VARIABLES) of the variables of this base type
+        let of_type: Vec<(u32, usize)> = NEEDED
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, _, ty, ..))| (if *ty == "Enumeration" { "Integer" } else { ty }) == bt)
+            .map(|(i, (name, ..))| (by_name[name].vr, i))
+            .collect();
+        let lower = bt.to_lowercase();
+        let table = format!("{}_BY_VR", bt.to_uppercase());
+        let len = of_type.iter().map(|&(vr, _)| vr as usize + 1).max().unwrap_or(0);
         writeln!(g, "/// The variable of base type {bt} (Enumeration counts as Integer) with this value reference.").unwrap();
-        writeln!(g, "pub fn {}_var(vr: u32) -> Option<&'static VarInfo> {{", bt.to_lowercase()).unwrap();
-        writeln!(g, "    match vr {{").unwrap();
-        for (i, (name, _, ty, ..)) in NEEDED.iter().enumerate() {
-            let t = if *ty == "Enumeration" { "Integer" } else { ty };
-            if t == bt {
-                writeln!(g, "        {} => Some(&VARIABLES[{i}]),", by_name[name].vr).unwrap();
+        if len <= DIRECT_INDEX_MAX {
+            // a direct index: one bounds check and one load per value reference
+            writeln!(g, "#[inline]").unwrap();
+            writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
+            writeln!(g, "    match {table}.get(vr as usize) {{ Some(v) => *v, None => None }}").unwrap();
+            writeln!(g, "}}").unwrap();
+            writeln!(g, "/// [`{lower}_var`] as a table indexed by the value reference.").unwrap();
+            writeln!(g, "static {table}: [Option<&VarInfo>; {len}] = [").unwrap();
+            for vr in 0..len as u32 {
+                match of_type.iter().find(|&&(v, _)| v == vr) {
+                    Some((_, i)) => writeln!(g, "    Some(&VARIABLES[{i}]),").unwrap(),
+                    None => writeln!(g, "    None,").unwrap(),
+                }
             }
+            writeln!(g, "];").unwrap();
+        } else {
+            // value references too sparse for a table
+            writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
+            writeln!(g, "    match vr {{").unwrap();
+            for (vr, i) in &of_type {
+                writeln!(g, "        {vr} => Some(&VARIABLES[{i}]),").unwrap();
+            }
+            writeln!(g, "        _ => None,").unwrap();
+            writeln!(g, "    }}").unwrap();
+            writeln!(g, "}}").unwrap();
         }
-        writeln!(g, "        _ => None,").unwrap();
-        writeln!(g, "    }}").unwrap();
-        writeln!(g, "}}").unwrap();
     }
     writeln!(g, "impl Var {{").unwrap();
     writeln!(g, "    /// Metadata of this variable.").unwrap();

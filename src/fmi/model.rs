@@ -284,13 +284,22 @@ impl Model {
         }
     }
 
-    /// Reads several Real variables (all value references checked first).
+    /// Reads several Real variables (all value references checked first: nothing is written
+    /// on an error).
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
-        let infos = lookup(vrs, BaseType::Real)?;
-        // outputs are computed once for the whole call
-        let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
-        for (slot, info) in out.iter_mut().zip(infos.iter()) {
-            *slot = match (info.var, o) {
+        // one cheap pass for the check (a table index per reference), which also tells
+        // whether the outputs are needed: they are computed once for the whole call
+        let mut any_output = false;
+        for &vr in vrs {
+            match vars::real_var(vr) {
+                Some(info) => any_output |= info.causality == Causality::Output,
+                None => return Err(unknown_vr(vr, BaseType::Real)),
+            }
+        }
+        let o = if any_output { Some(self.outputs()) } else { None };
+        for (slot, &vr) in out.iter_mut().zip(vrs) {
+            let v = vars::real_var(vr).expect("checked above").var;
+            *slot = match (v, o) {
                 (Var::F1, Some(o)) => o.f1,
                 (Var::F2, Some(o)) => o.f2,
                 (Var::Y, Some(o)) => o.y,
@@ -332,7 +341,34 @@ impl Model {
 
     /// Sets several Real variables: all are checked (value reference, causality in this
     /// state, finite value) before any is changed.
+    ///
+    /// One pass over the arrays for the call of every communication step (finite values of
+    /// x1, x2): anything else (parameters, or a value to reject) goes on in
+    /// [`Model::set_reals_general`], the order of the checks and their messages unchanged.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
+        let mut x = self.x;
+        let mut general = false;
+        for (&vr, &v) in vrs.iter().zip(values) {
+            // an unknown value reference comes first, as in `lookup`: the first in the array
+            let Some(info) = vars::real_var(vr) else { return Err(unknown_vr(vr, BaseType::Real)) };
+            match input_index(info.var) {
+                Some(i) if v.is_finite() => x[i] = v,
+                _ => general = true,
+            }
+        }
+        if general {
+            return self.set_reals_general(vrs, values);
+        }
+        self.x = x;
+        Ok(())
+    }
+
+    /// [`Model::set_reals`] for any known value references: per variable in order, its
+    /// causality in this state and a finite value; the values are staged and applied only
+    /// when all are accepted.
+    #[cold]
+    #[inline(never)]
+    fn set_reals_general(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
         // staged copies: nothing changes unless all are accepted
         let (mut x, mut p, mut max_step, mut horizon) = (self.x, self.params, self.max_step, self.horizon);
@@ -380,47 +416,65 @@ impl Model {
         Ok(())
     }
 
-    /// fmi2SetRealInputDerivatives: orders 1 and 2, inputs only, finite values.
+    /// fmi2SetRealInputDerivatives: orders 1 and 2, inputs only, finite values; everything
+    /// is checked before anything is set (nothing is changed by a rejected call).
+    ///
+    /// An order-1 value replaces the slope and clears the second derivative (a master that
+    /// sends order 1 only never keeps a stale one); order-2 values are applied after the
+    /// order-1 ones, so both may come in one call, or order 2 in a call after order 1. One
+    /// pass over the arrays: per input the last value of each order is kept, then applied
+    /// in that order (the same as applying all order-1 values, then all order-2 values).
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
-        let infos = lookup(vrs, BaseType::Real)?;
-        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
-            if input_index(info.var).is_none() {
-                return Err(FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name)));
-            }
-            if o != 1 && o != 2 {
-                return Err(FmiError::arg(format!(
-                    "derivative order {o} of {} is not supported: allowed orders 1 and 2 (canInterpolateInputs; order 2 is this FMU's extension, see its documentation)",
-                    info.name
-                )));
-            }
-            if !v.is_finite() {
-                return Err(FmiError::arg(format!(
-                    "derivative of {} = {v} is not usable: allowed a finite value",
-                    info.name
-                )));
+        let mut d: [[Option<f64>; 2]; 2] = [[None; 2]; 2]; // [input][order - 1]
+        let mut rejected = false;
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
+            // an unknown value reference comes first, as in `lookup`: the first in the array
+            let Some(info) = vars::real_var(vr) else { return Err(unknown_vr(vr, BaseType::Real)) };
+            match input_index(info.var) {
+                Some(i) if (o == 1 || o == 2) && v.is_finite() => d[i][o as usize - 1] = Some(v),
+                _ => rejected = true,
             }
         }
-        // all checked: now set (nothing is changed by a rejected call). An order-1 value
-        // replaces the slope and clears the second derivative (a master that sends order 1
-        // only never keeps a stale one); order-2 values are applied after the order-1 ones,
-        // so both may come in one call, or order 2 in a call after order 1.
-        for pass in [1, 2] {
-            for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
-                if o != pass {
-                    continue;
-                }
-                let i = input_index(info.var).expect("checked above");
-                if o == 1 {
-                    self.dx[i] = v;
-                    self.ddx[i] = 0.0;
-                    self.dx_fresh[i] = true;
-                } else {
-                    self.ddx[i] = v;
-                }
+        if rejected {
+            return Err(Self::input_derivative_error(vrs, orders, values));
+        }
+        for (i, [d1, d2]) in d.into_iter().enumerate() {
+            if let Some(v) = d1 {
+                self.dx[i] = v;
+                self.ddx[i] = 0.0;
+                self.dx_fresh[i] = true;
+                self.dx_set[i] = true;
+            }
+            if let Some(v) = d2 {
+                self.ddx[i] = v;
                 self.dx_set[i] = true;
             }
         }
         Ok(())
+    }
+
+    /// The error of a rejected fmi2SetRealInputDerivatives (known value references, at
+    /// least one element rejected): the first in the array, per element a non-input, then
+    /// the order, then the value.
+    #[cold]
+    #[inline(never)]
+    fn input_derivative_error(vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiError {
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
+            let info = vars::real_var(vr).expect("checked by the caller");
+            if input_index(info.var).is_none() {
+                return FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name));
+            }
+            if o != 1 && o != 2 {
+                return FmiError::arg(format!(
+                    "derivative order {o} of {} is not supported: allowed orders 1 and 2 (canInterpolateInputs; order 2 is this FMU's extension, see its documentation)",
+                    info.name
+                ));
+            }
+            if !v.is_finite() {
+                return FmiError::arg(format!("derivative of {} = {v} is not usable: allowed a finite value", info.name));
+            }
+        }
+        FmiError::internal("fmi2SetRealInputDerivatives: rejected without a reason (a bug of the FMU)")
     }
 
     /// fmi2SetupExperiment.
@@ -771,13 +825,20 @@ impl<'a> Vars<'a> {
 pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vars<'_>> {
     for &vr in vrs {
         if find(vr, base).is_none() {
-            let known: Vec<String> = vars::VARIABLES
-                .iter()
-                .filter(|v| v.base == base)
-                .map(|v| format!("{} ({})", v.vr, v.name))
-                .collect();
-            return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
+            return Err(unknown_vr(vr, base));
         }
     }
     Ok(Vars { vrs, base })
+}
+
+/// The error of an unknown value reference: it lists the value references of the type.
+#[cold]
+#[inline(never)]
+fn unknown_vr(vr: u32, base: BaseType) -> FmiError {
+    let known: Vec<String> = vars::VARIABLES
+        .iter()
+        .filter(|v| v.base == base)
+        .map(|v| format!("{} ({})", v.vr, v.name))
+        .collect();
+    FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", ")))
 }
