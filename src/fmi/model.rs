@@ -139,6 +139,25 @@ fn input_index(v: Var) -> Option<usize> {
     }
 }
 
+// The value references of the inputs and outputs (from modelDescription.xml, through the
+// generated table): the calls of a master's stepping loop use these only, and are
+// resolved by comparing with them.
+const VR_X1: u32 = Var::X1.info().vr;
+const VR_X2: u32 = Var::X2.info().vr;
+const VR_F1: u32 = Var::F1.info().vr;
+const VR_F2: u32 = Var::F2.info().vr;
+const VR_Y: u32 = Var::Y.info().vr;
+
+/// The input (0 = x1, 1 = x2) with value reference `vr`, if it is one.
+#[inline(always)]
+fn input_of_vr(vr: u32) -> Option<usize> {
+    match vr {
+        VR_X1 => Some(0),
+        VR_X2 => Some(1),
+        _ => None,
+    }
+}
+
 impl Model {
     /// Static equilibrium with the current inputs (before the isolator exists).
     fn equilibrium(&self) -> Outputs {
@@ -286,20 +305,47 @@ impl Model {
 
     /// Reads several Real variables (all value references checked first: nothing is written
     /// on an error).
+    ///
+    /// The call of a master's stepping loop (inputs and outputs only) is resolved by
+    /// comparing with their value references, the outputs computed once for the call; any
+    /// other goes through [`Model::get_reals_general`].
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
-        // one cheap pass for the check (a table index per reference), which also tells
-        // whether the outputs are needed: they are computed once for the whole call
         let mut any_output = false;
         for &vr in vrs {
-            match vars::real_var(vr) {
-                Some(info) => any_output |= info.causality == Causality::Output,
-                None => return Err(unknown_vr(vr, BaseType::Real)),
+            match vr {
+                VR_X1 | VR_X2 => {}
+                VR_F1 | VR_F2 | VR_Y => any_output = true,
+                _ => return self.get_reals_general(vrs, out),
             }
         }
-        let o = if any_output { Some(self.outputs()) } else { None };
+        if !any_output {
+            for (slot, &vr) in out.iter_mut().zip(vrs) {
+                *slot = if vr == VR_X1 { self.x[0] } else { self.x[1] };
+            }
+            return Ok(());
+        }
+        let o = self.outputs();
         for (slot, &vr) in out.iter_mut().zip(vrs) {
-            let v = vars::real_var(vr).expect("checked above").var;
-            *slot = match (v, o) {
+            *slot = match vr {
+                VR_F1 => o.f1,
+                VR_F2 => o.f2,
+                VR_Y => o.y,
+                VR_X1 => self.x[0],
+                _ => self.x[1],
+            };
+        }
+        Ok(())
+    }
+
+    /// [`Model::get_reals`] for any value references: all looked up first (an unknown one is
+    /// an error, nothing written), the outputs computed once if any is asked for.
+    #[cold]
+    #[inline(never)]
+    fn get_reals_general(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
+        let infos = lookup(vrs, BaseType::Real)?;
+        let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
+        for (slot, info) in out.iter_mut().zip(infos.iter()) {
+            *slot = match (info.var, o) {
                 (Var::F1, Some(o)) => o.f1,
                 (Var::F2, Some(o)) => o.f2,
                 (Var::Y, Some(o)) => o.y,
@@ -343,29 +389,25 @@ impl Model {
     /// state, finite value) before any is changed.
     ///
     /// One pass over the arrays for the call of every communication step (finite values of
-    /// x1, x2): anything else (parameters, or a value to reject) goes on in
-    /// [`Model::set_reals_general`], the order of the checks and their messages unchanged.
+    /// x1, x2, resolved by comparing with their value references): anything else
+    /// (parameters, unknown references, a value to reject) goes through
+    /// [`Model::set_reals_general`] from the unchanged state, with the order of the checks
+    /// and their messages as always.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
         let mut x = self.x;
-        let mut general = false;
         for (&vr, &v) in vrs.iter().zip(values) {
-            // an unknown value reference comes first, as in `lookup`: the first in the array
-            let Some(info) = vars::real_var(vr) else { return Err(unknown_vr(vr, BaseType::Real)) };
-            match input_index(info.var) {
+            match input_of_vr(vr) {
                 Some(i) if v.is_finite() => x[i] = v,
-                _ => general = true,
+                _ => return self.set_reals_general(vrs, values),
             }
-        }
-        if general {
-            return self.set_reals_general(vrs, values);
         }
         self.x = x;
         Ok(())
     }
 
-    /// [`Model::set_reals`] for any known value references: per variable in order, its
-    /// causality in this state and a finite value; the values are staged and applied only
-    /// when all are accepted.
+    /// [`Model::set_reals`] for any value references: all looked up first (an unknown one is
+    /// an error), then per variable in order its causality in this state and a finite value;
+    /// the values are staged and applied only when all are accepted.
     #[cold]
     #[inline(never)]
     fn set_reals_general(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
@@ -421,32 +463,56 @@ impl Model {
     ///
     /// An order-1 value replaces the slope and clears the second derivative (a master that
     /// sends order 1 only never keeps a stale one); order-2 values are applied after the
-    /// order-1 ones, so both may come in one call, or order 2 in a call after order 1. One
-    /// pass over the arrays: per input the last value of each order is kept, then applied
-    /// in that order (the same as applying all order-1 values, then all order-2 values).
+    /// order-1 ones, so both may come in one call, or order 2 in a call after order 1.
+    ///
+    /// The call of a master's stepping loop (finite slopes of x1, x2, resolved by comparing
+    /// with their value references) is set in one pass over the arrays; any other (order 2,
+    /// or something to reject) goes through [`Model::set_input_derivatives_general`] from the
+    /// unchanged state.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
-        let mut d: [[Option<f64>; 2]; 2] = [[None; 2]; 2]; // [input][order - 1]
-        let mut rejected = false;
+        let saved = (self.dx, self.ddx, self.dx_fresh, self.dx_set);
         for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
-            // an unknown value reference comes first, as in `lookup`: the first in the array
-            let Some(info) = vars::real_var(vr) else { return Err(unknown_vr(vr, BaseType::Real)) };
-            match input_index(info.var) {
-                Some(i) if (o == 1 || o == 2) && v.is_finite() => d[i][o as usize - 1] = Some(v),
-                _ => rejected = true,
+            match input_of_vr(vr) {
+                Some(i) if o == 1 && v.is_finite() => {
+                    self.dx[i] = v;
+                    self.ddx[i] = 0.0;
+                    self.dx_fresh[i] = true;
+                    self.dx_set[i] = true;
+                }
+                _ => {
+                    (self.dx, self.ddx, self.dx_fresh, self.dx_set) = saved;
+                    return self.set_input_derivatives_general(vrs, orders, values);
+                }
             }
         }
-        if rejected {
-            return Err(Self::input_derivative_error(vrs, orders, values));
-        }
-        for (i, [d1, d2]) in d.into_iter().enumerate() {
-            if let Some(v) = d1 {
-                self.dx[i] = v;
-                self.ddx[i] = 0.0;
-                self.dx_fresh[i] = true;
-                self.dx_set[i] = true;
+        Ok(())
+    }
+
+    /// [`Model::set_input_derivatives`] for any arguments: all value references looked up
+    /// first (an unknown one is an error), then per element in order a non-input, the
+    /// order, the value; once all are accepted the order-1 values, then the order-2 values.
+    #[cold]
+    #[inline(never)]
+    fn set_input_derivatives_general(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
+        let infos = lookup(vrs, BaseType::Real)?;
+        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
+            if input_index(info.var).is_none() || (o != 1 && o != 2) || !v.is_finite() {
+                return Err(Self::input_derivative_error(vrs, orders, values));
             }
-            if let Some(v) = d2 {
-                self.ddx[i] = v;
+        }
+        for pass in [1, 2] {
+            for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
+                if o != pass {
+                    continue;
+                }
+                let i = input_index(info.var).expect("checked above");
+                if o == 1 {
+                    self.dx[i] = v;
+                    self.ddx[i] = 0.0;
+                    self.dx_fresh[i] = true;
+                } else {
+                    self.ddx[i] = v;
+                }
                 self.dx_set[i] = true;
             }
         }
@@ -650,6 +716,10 @@ impl Model {
     /// jump of the samples) falls back to holding that input.
     fn step_derivatives(&self, t: f64, h: f64) -> ([f64; 2], [f64; 2]) {
         let (mut d, mut dd) = (self.dx, self.ddx);
+        if self.dx_set == [true; 2] {
+            // the master's derivatives for both inputs: nothing to extrapolate
+            return (d, dd);
+        }
         for i in 0..2 {
             if self.dx_set[i] {
                 continue;
