@@ -126,6 +126,14 @@ impl Default for Model {
     }
 }
 
+/// A rejected argument whose message is built only when it happens (off the hot path of the
+/// function that checks it).
+#[cold]
+#[inline(never)]
+fn arg_error(msg: impl FnOnce() -> String) -> FmiError {
+    FmiError::arg(msg())
+}
+
 /// Tolerance for comparing communication points with the instance time.
 pub fn time_tol(t: f64) -> f64 {
     FMI_TIME_REL_TOL * t.abs().max(1.0) + f64::EPSILON
@@ -630,20 +638,22 @@ impl Model {
     /// fmi2DoStep: checks the communication point, the step size and the stop time, then
     /// integrates exactly to `t + h` with the inputs continued along their derivatives.
     pub fn do_step(&mut self, t: f64, h: f64) -> FmiResult<()> {
+        // the checks of every step inline, their messages in cold functions (`arg_error`)
         if !t.is_finite() || (t - self.time).abs() > time_tol(self.time) {
-            return Err(FmiError::arg(format!(
+            return Err(arg_error(|| format!(
                 "currentCommunicationPoint = {t:e} does not match the time of the FMU {:e}",
                 self.time
             )));
         }
-        if !(h.is_finite() && h > 0.0) {
-            return Err(FmiError::arg(format!(
+        if !(h > 0.0 && h < f64::INFINITY) {
+            // (finite and > 0)
+            return Err(arg_error(|| format!(
                 "communicationStepSize = {h:e} is not usable: allowed a finite step > 0"
             )));
         }
         if let Some(stop) = self.stop_time {
             if self.time + h > stop + time_tol(stop) {
-                return Err(FmiError::arg(format!(
+                return Err(arg_error(|| format!(
                     "a step of {h:e} s from t = {:e} would pass the stop time {stop:e} given in fmi2SetupExperiment",
                     self.time
                 )));
@@ -654,7 +664,7 @@ impl Model {
         // lies up to ~3x further and would name its internal step count)
         let horizon_end = self.start_time + self.horizon;
         if self.horizon > 0.0 && self.time + h > horizon_end + time_tol(horizon_end) {
-            return Err(FmiError::arg(format!(
+            return Err(arg_error(|| format!(
                 "a step of {h:e} s from t = {:e} s would pass the design horizon of the compressed memory: parameter horizon = {:e} s after startTime = {} s; set horizon >= {:.3e} s (the length of the whole run) or horizon = 0 to derive it from the stop time of fmi2SetupExperiment",
                 self.time,
                 self.horizon,
@@ -664,24 +674,16 @@ impl Model {
         }
         let (dx, ddx) = self.step_derivatives(t, h);
         let input = Input { x: self.x, dx, ddx };
-        let iso = self
-            .isolator
-            .as_mut()
-            .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
-        let design_steps = iso.settings().horizon_steps;
+        let Some(iso) = self.isolator.as_mut() else {
+            return Err(FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"));
+        };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
-        let (horizon, stop) = (self.horizon, self.stop_time);
-        iso.advance_to(t + h, &input).map_err(|e| match e {
-            // without horizon and stop time the stepper's default design horizon applies
-            Error::Step { ref reason, .. } if reason.contains("design horizon") && horizon == 0.0 && stop.is_none() => FmiError::arg(format!(
-                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
-                round_up(2.0 * (t + h - self.start_time))
-            )),
-            Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
-            e => FmiError::internal(format!("the solver failed: {e}")),
-        })?;
+        if let Err(e) = iso.advance_to(t + h, &input) {
+            let design_steps = iso.settings().horizon_steps;
+            return Err(self.step_error(e, t, h, design_steps));
+        }
         let t_end = iso.time();
         self.samples = [Some((t, input.x)), self.samples[0]];
         for i in 0..2 {
@@ -694,6 +696,21 @@ impl Model {
         self.time = t_end;
         self.dx_fresh = [false; 2];
         Ok(())
+    }
+
+    /// The error of a step the stepper refused, in the FMU's terms.
+    #[cold]
+    #[inline(never)]
+    fn step_error(&self, e: Error, t: f64, h: f64, design_steps: f64) -> FmiError {
+        match e {
+            // without horizon and stop time the stepper's default design horizon applies
+            Error::Step { ref reason, .. } if reason.contains("design horizon") && self.horizon == 0.0 && self.stop_time.is_none() => FmiError::arg(format!(
+                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
+                round_up(2.0 * (t + h - self.start_time))
+            )),
+            Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
+            e => FmiError::internal(format!("the solver failed: {e}")),
+        }
     }
 
     /// `input_extrapolation` in its range.
