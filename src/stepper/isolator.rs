@@ -2145,7 +2145,9 @@ impl Isolator {
 
     /// The pending level with the master's value `x` at its time: through the interval's
     /// response when the interval holds several levels, else the level's own affine
-    /// dependence on its inputs.
+    /// dependence on its inputs. Inlined: where only the outputs are used (fmi2GetReal after
+    /// a step, `outputs_with_raw`) the rest of the level is not computed.
+    #[inline(always)]
     fn pending_with(&self, p: &Level, x: [f64; 2], g: [f64; 2]) -> Level {
         match (&self.st.interval, self.resp()) {
             (Some(iv), Some(iv_resp)) => {
