@@ -126,6 +126,14 @@ impl Default for Model {
     }
 }
 
+/// A rejected argument whose message is built only when it happens (off the hot path of the
+/// function that checks it).
+#[cold]
+#[inline(never)]
+fn arg_error(msg: impl FnOnce() -> String) -> FmiError {
+    FmiError::arg(msg())
+}
+
 /// Tolerance for comparing communication points with the instance time.
 pub fn time_tol(t: f64) -> f64 {
     FMI_TIME_REL_TOL * t.abs().max(1.0) + f64::EPSILON
@@ -135,6 +143,25 @@ fn input_index(v: Var) -> Option<usize> {
     match v {
         Var::X1 => Some(0),
         Var::X2 => Some(1),
+        _ => None,
+    }
+}
+
+// The value references of the inputs and outputs (from modelDescription.xml, through the
+// generated table): the calls of a master's stepping loop use these only, and are
+// resolved by comparing with them.
+const VR_X1: u32 = Var::X1.info().vr;
+const VR_X2: u32 = Var::X2.info().vr;
+const VR_F1: u32 = Var::F1.info().vr;
+const VR_F2: u32 = Var::F2.info().vr;
+const VR_Y: u32 = Var::Y.info().vr;
+
+/// The input (0 = x1, 1 = x2) with value reference `vr`, if it is one.
+#[inline(always)]
+fn input_of_vr(vr: u32) -> Option<usize> {
+    match vr {
+        VR_X1 => Some(0),
+        VR_X2 => Some(1),
         _ => None,
     }
 }
@@ -284,10 +311,46 @@ impl Model {
         }
     }
 
-    /// Reads several Real variables (all value references checked first).
+    /// Reads several Real variables (all value references checked first: nothing is written
+    /// on an error).
+    ///
+    /// The call of a master's stepping loop (inputs and outputs only) is resolved by
+    /// comparing with their value references, the outputs computed once for the call; any
+    /// other goes through [`Model::get_reals_general`].
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
+        let mut any_output = false;
+        for &vr in vrs {
+            match vr {
+                VR_X1 | VR_X2 => {}
+                VR_F1 | VR_F2 | VR_Y => any_output = true,
+                _ => return self.get_reals_general(vrs, out),
+            }
+        }
+        if !any_output {
+            for (slot, &vr) in out.iter_mut().zip(vrs) {
+                *slot = if vr == VR_X1 { self.x[0] } else { self.x[1] };
+            }
+            return Ok(());
+        }
+        let o = self.outputs();
+        for (slot, &vr) in out.iter_mut().zip(vrs) {
+            *slot = match vr {
+                VR_F1 => o.f1,
+                VR_F2 => o.f2,
+                VR_Y => o.y,
+                VR_X1 => self.x[0],
+                _ => self.x[1],
+            };
+        }
+        Ok(())
+    }
+
+    /// [`Model::get_reals`] for any value references: all looked up first (an unknown one is
+    /// an error, nothing written), the outputs computed once if any is asked for.
+    #[cold]
+    #[inline(never)]
+    fn get_reals_general(&self, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
-        // outputs are computed once for the whole call
         let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(self.outputs()) } else { None };
         for (slot, info) in out.iter_mut().zip(infos.iter()) {
             *slot = match (info.var, o) {
@@ -332,7 +395,30 @@ impl Model {
 
     /// Sets several Real variables: all are checked (value reference, causality in this
     /// state, finite value) before any is changed.
+    ///
+    /// One pass over the arrays for the call of every communication step (finite values of
+    /// x1, x2, resolved by comparing with their value references): anything else
+    /// (parameters, unknown references, a value to reject) goes through
+    /// [`Model::set_reals_general`] from the unchanged state, with the order of the checks
+    /// and their messages as always.
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
+        let mut x = self.x;
+        for (&vr, &v) in vrs.iter().zip(values) {
+            match input_of_vr(vr) {
+                Some(i) if v.is_finite() => x[i] = v,
+                _ => return self.set_reals_general(vrs, values),
+            }
+        }
+        self.x = x;
+        Ok(())
+    }
+
+    /// [`Model::set_reals`] for any value references: all looked up first (an unknown one is
+    /// an error), then per variable in order its causality in this state and a finite value;
+    /// the values are staged and applied only when all are accepted.
+    #[cold]
+    #[inline(never)]
+    fn set_reals_general(&mut self, vrs: &[u32], values: &[f64]) -> FmiResult<()> {
         let infos = lookup(vrs, BaseType::Real)?;
         // staged copies: nothing changes unless all are accepted
         let (mut x, mut p, mut max_step, mut horizon) = (self.x, self.params, self.max_step, self.horizon);
@@ -380,30 +466,48 @@ impl Model {
         Ok(())
     }
 
-    /// fmi2SetRealInputDerivatives: orders 1 and 2, inputs only, finite values.
+    /// fmi2SetRealInputDerivatives: orders 1 and 2, inputs only, finite values; everything
+    /// is checked before anything is set (nothing is changed by a rejected call).
+    ///
+    /// An order-1 value replaces the slope and clears the second derivative (a master that
+    /// sends order 1 only never keeps a stale one); order-2 values are applied after the
+    /// order-1 ones, so both may come in one call, or order 2 in a call after order 1.
+    ///
+    /// The call of a master's stepping loop (finite slopes of x1, x2, resolved by comparing
+    /// with their value references) is set in one pass over the arrays; any other (order 2,
+    /// or something to reject) goes through [`Model::set_input_derivatives_general`] from the
+    /// unchanged state.
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
-        let infos = lookup(vrs, BaseType::Real)?;
-        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
-            if input_index(info.var).is_none() {
-                return Err(FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name)));
-            }
-            if o != 1 && o != 2 {
-                return Err(FmiError::arg(format!(
-                    "derivative order {o} of {} is not supported: allowed orders 1 and 2 (canInterpolateInputs; order 2 is this FMU's extension, see its documentation)",
-                    info.name
-                )));
-            }
-            if !v.is_finite() {
-                return Err(FmiError::arg(format!(
-                    "derivative of {} = {v} is not usable: allowed a finite value",
-                    info.name
-                )));
+        let saved = (self.dx, self.ddx, self.dx_fresh, self.dx_set);
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
+            match input_of_vr(vr) {
+                Some(i) if o == 1 && v.is_finite() => {
+                    self.dx[i] = v;
+                    self.ddx[i] = 0.0;
+                    self.dx_fresh[i] = true;
+                    self.dx_set[i] = true;
+                }
+                _ => {
+                    (self.dx, self.ddx, self.dx_fresh, self.dx_set) = saved;
+                    return self.set_input_derivatives_general(vrs, orders, values);
+                }
             }
         }
-        // all checked: now set (nothing is changed by a rejected call). An order-1 value
-        // replaces the slope and clears the second derivative (a master that sends order 1
-        // only never keeps a stale one); order-2 values are applied after the order-1 ones,
-        // so both may come in one call, or order 2 in a call after order 1.
+        Ok(())
+    }
+
+    /// [`Model::set_input_derivatives`] for any arguments: all value references looked up
+    /// first (an unknown one is an error), then per element in order a non-input, the
+    /// order, the value; once all are accepted the order-1 values, then the order-2 values.
+    #[cold]
+    #[inline(never)]
+    fn set_input_derivatives_general(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
+        let infos = lookup(vrs, BaseType::Real)?;
+        for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
+            if input_index(info.var).is_none() || (o != 1 && o != 2) || !v.is_finite() {
+                return Err(Self::input_derivative_error(vrs, orders, values));
+            }
+        }
         for pass in [1, 2] {
             for ((info, &o), &v) in infos.iter().zip(orders).zip(values) {
                 if o != pass {
@@ -421,6 +525,30 @@ impl Model {
             }
         }
         Ok(())
+    }
+
+    /// The error of a rejected fmi2SetRealInputDerivatives (known value references, at
+    /// least one element rejected): the first in the array, per element a non-input, then
+    /// the order, then the value.
+    #[cold]
+    #[inline(never)]
+    fn input_derivative_error(vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiError {
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
+            let info = vars::real_var(vr).expect("checked by the caller");
+            if input_index(info.var).is_none() {
+                return FmiError::arg(format!("{} is not an input: derivatives can only be set for x1, x2", info.name));
+            }
+            if o != 1 && o != 2 {
+                return FmiError::arg(format!(
+                    "derivative order {o} of {} is not supported: allowed orders 1 and 2 (canInterpolateInputs; order 2 is this FMU's extension, see its documentation)",
+                    info.name
+                ));
+            }
+            if !v.is_finite() {
+                return FmiError::arg(format!("derivative of {} = {v} is not usable: allowed a finite value", info.name));
+            }
+        }
+        FmiError::internal("fmi2SetRealInputDerivatives: rejected without a reason (a bug of the FMU)")
     }
 
     /// fmi2SetupExperiment.
@@ -510,20 +638,22 @@ impl Model {
     /// fmi2DoStep: checks the communication point, the step size and the stop time, then
     /// integrates exactly to `t + h` with the inputs continued along their derivatives.
     pub fn do_step(&mut self, t: f64, h: f64) -> FmiResult<()> {
+        // the checks of every step inline, their messages in cold functions (`arg_error`)
         if !t.is_finite() || (t - self.time).abs() > time_tol(self.time) {
-            return Err(FmiError::arg(format!(
+            return Err(arg_error(|| format!(
                 "currentCommunicationPoint = {t:e} does not match the time of the FMU {:e}",
                 self.time
             )));
         }
-        if !(h.is_finite() && h > 0.0) {
-            return Err(FmiError::arg(format!(
+        if !(h > 0.0 && h < f64::INFINITY) {
+            // (finite and > 0)
+            return Err(arg_error(|| format!(
                 "communicationStepSize = {h:e} is not usable: allowed a finite step > 0"
             )));
         }
         if let Some(stop) = self.stop_time {
             if self.time + h > stop + time_tol(stop) {
-                return Err(FmiError::arg(format!(
+                return Err(arg_error(|| format!(
                     "a step of {h:e} s from t = {:e} would pass the stop time {stop:e} given in fmi2SetupExperiment",
                     self.time
                 )));
@@ -534,7 +664,7 @@ impl Model {
         // lies up to ~3x further and would name its internal step count)
         let horizon_end = self.start_time + self.horizon;
         if self.horizon > 0.0 && self.time + h > horizon_end + time_tol(horizon_end) {
-            return Err(FmiError::arg(format!(
+            return Err(arg_error(|| format!(
                 "a step of {h:e} s from t = {:e} s would pass the design horizon of the compressed memory: parameter horizon = {:e} s after startTime = {} s; set horizon >= {:.3e} s (the length of the whole run) or horizon = 0 to derive it from the stop time of fmi2SetupExperiment",
                 self.time,
                 self.horizon,
@@ -544,24 +674,16 @@ impl Model {
         }
         let (dx, ddx) = self.step_derivatives(t, h);
         let input = Input { x: self.x, dx, ddx };
-        let iso = self
-            .isolator
-            .as_mut()
-            .ok_or_else(|| FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"))?;
-        let design_steps = iso.settings().horizon_steps;
+        let Some(iso) = self.isolator.as_mut() else {
+            return Err(FmiError::internal("no isolator: fmi2ExitInitializationMode was not completed"));
+        };
         // the master's own communication point: its arithmetic, not ours, defines the time
         // a step the stepper refuses (too short to advance the time, past the design horizon,
         // non-finite input) is refused before anything changes: an argument error
-        let (horizon, stop) = (self.horizon, self.stop_time);
-        iso.advance_to(t + h, &input).map_err(|e| match e {
-            // without horizon and stop time the stepper's default design horizon applies
-            Error::Step { ref reason, .. } if reason.contains("design horizon") && horizon == 0.0 && stop.is_none() => FmiError::arg(format!(
-                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
-                round_up(2.0 * (t + h - self.start_time))
-            )),
-            Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
-            e => FmiError::internal(format!("the solver failed: {e}")),
-        })?;
+        if let Err(e) = iso.advance_to(t + h, &input) {
+            let design_steps = iso.settings().horizon_steps;
+            return Err(self.step_error(e, t, h, design_steps));
+        }
         let t_end = iso.time();
         self.samples = [Some((t, input.x)), self.samples[0]];
         for i in 0..2 {
@@ -574,6 +696,21 @@ impl Model {
         self.time = t_end;
         self.dx_fresh = [false; 2];
         Ok(())
+    }
+
+    /// The error of a step the stepper refused, in the FMU's terms.
+    #[cold]
+    #[inline(never)]
+    fn step_error(&self, e: Error, t: f64, h: f64, design_steps: f64) -> FmiError {
+        match e {
+            // without horizon and stop time the stepper's default design horizon applies
+            Error::Step { ref reason, .. } if reason.contains("design horizon") && self.horizon == 0.0 && self.stop_time.is_none() => FmiError::arg(format!(
+                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
+                round_up(2.0 * (t + h - self.start_time))
+            )),
+            Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
+            e => FmiError::internal(format!("the solver failed: {e}")),
+        }
     }
 
     /// `input_extrapolation` in its range.
@@ -596,6 +733,10 @@ impl Model {
     /// jump of the samples) falls back to holding that input.
     fn step_derivatives(&self, t: f64, h: f64) -> ([f64; 2], [f64; 2]) {
         let (mut d, mut dd) = (self.dx, self.ddx);
+        if self.dx_set == [true; 2] {
+            // the master's derivatives for both inputs: nothing to extrapolate
+            return (d, dd);
+        }
         for i in 0..2 {
             if self.dx_set[i] {
                 continue;
@@ -771,13 +912,20 @@ impl<'a> Vars<'a> {
 pub fn lookup(vrs: &[u32], base: BaseType) -> FmiResult<Vars<'_>> {
     for &vr in vrs {
         if find(vr, base).is_none() {
-            let known: Vec<String> = vars::VARIABLES
-                .iter()
-                .filter(|v| v.base == base)
-                .map(|v| format!("{} ({})", v.vr, v.name))
-                .collect();
-            return Err(FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", "))));
+            return Err(unknown_vr(vr, base));
         }
     }
     Ok(Vars { vrs, base })
+}
+
+/// The error of an unknown value reference: it lists the value references of the type.
+#[cold]
+#[inline(never)]
+fn unknown_vr(vr: u32, base: BaseType) -> FmiError {
+    let known: Vec<String> = vars::VARIABLES
+        .iter()
+        .filter(|v| v.base == base)
+        .map(|v| format!("{} ({})", v.vr, v.name))
+        .collect();
+    FmiError::arg(format!("unknown value reference {vr} for type {base:?}: allowed {}", known.join(", ")))
 }
