@@ -1388,15 +1388,21 @@ impl Isolator {
 
     /// `o` (the scheme's outputs at `level` levels from t0) plus the kink tables' corrections
     /// for the kink at t0 and the kinks since (`kink_tables.rs`).
-    #[inline]
     /// `open`: the curvature after the open kink (or t0) from the master's sample at the
     /// current node (`open_curvature_now`), `None` for its provisional value.
-    fn corrected(&self, mut o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
-        let st = &self.st;
+    #[inline(always)]
+    fn corrected(&self, o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
         // past the table of t0 (level >= n >= its length) with no kink active: nothing to add
-        if st.kinks_until == 0 && st.n >= KINK_TABLE_LEN as u64 {
+        if self.st.kinks_until == 0 && self.st.n >= KINK_TABLE_LEN as u64 {
             return o;
         }
+        self.add_kink_tables(o, level, open)
+    }
+
+    /// [`Isolator::corrected`] where a table may be active.
+    #[inline(never)]
+    fn add_kink_tables(&self, mut o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
+        let st = &self.st;
         let Some(t) = &self.kernel.kinks else { return o };
         let start = level <= KINK_TABLE_LEN as f64;
         if !(start || st.kinks_until != 0) || t.h != st.h {
@@ -1804,10 +1810,17 @@ impl Isolator {
     /// The curvature of the open kink (or t0) after it if the master's sample at the current
     /// node were `x` with `slopes` (`None`: not given), for the outputs here; `None` when no
     /// curvature is open or the current time is not the node that ends its step.
+    #[inline(always)]
     fn open_curvature_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
         if self.st.curv_open == OpenCurvature::None || self.st.pending.is_none() {
             return None;
         }
+        self.open_curvature_at(x, slopes)
+    }
+
+    /// [`Isolator::open_curvature_now`] when a curvature is open.
+    #[inline(never)]
+    fn open_curvature_at(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
         let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1)?;
         Some(found.start_higher(slopes.map(|d| d.is_some())))
