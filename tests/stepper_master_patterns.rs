@@ -114,9 +114,11 @@ fn substeps_lose_nothing_against_one_step_per_point() {
         (0, 1e-4, 1, 2.36e-8, 5.86e-6),
         (0, 1e-4, 2, 1.97e-8, 5.87e-6),
         (0, 1e-3, 1, 2.87e-4, 2.87e-4),
-        // one sample per time constant of the input (H = T = 1 ms): the first point's error is
-        // the samples' own (a smooth input with the same samples has another response), 1.6e-5
-        // sub-stepped against 1.4e-5 in one step: only today's values are guarded
+        // H = 1e-3 s, half the input's time constant: the first point's error is the samples'
+        // own (1.6e-5 sub-stepped against 1.4e-5 in one step): the sub-stepped run is the exact
+        // response to the samples' quartic interpolant, which is 1.6e-5 off the true one
+        // (`substepped_first_step_is_the_exact_response_to_the_samples_interpolant`); only
+        // today's values are guarded
         (0, 1e-3, 2, 1.61e-5, 1.37e-5),
         (1, 1e-4, 1, 2.06e-5, 8.63e-4),
         (1, 1e-4, 2, 7.75e-7, 8.63e-4),
@@ -140,6 +142,55 @@ fn substeps_lose_nothing_against_one_step_per_point() {
             assert!(e_sub <= e_one, "{} H = {hc}: sub-stepping lost accuracy: {e_sub:e} > {e_one:e}", case.name);
         }
     }
+}
+
+/// What sub-stepping gives at the end of a communication step: the exact response to the
+/// input model through the master's samples (order 1 + 2: the quartic through x, x', x'' at
+/// the start and x, x' at the end), here over the first step after the kink at t0 with H =
+/// 1e-3 s on the step-like input (time constant 2 ms). Its distance to the true response is
+/// the interpolant's (what the samples carry); the one-step run is off the interpolant's
+/// response by the scheme's error at h = H and lands elsewhere.
+#[test]
+fn substepped_first_step_is_the_exact_response_to_the_samples_interpolant() {
+    use fractional_isolator::ramp_response::RampResponse;
+    let case = &accuracy_cases()[0];
+    let p = &case.params;
+    let x = &case.x1;
+    let hc = 1e-3;
+    // x(t) = A (1 - e^{-t/T}): x'(0), and x''(0) = -x'(0)/T with T from x'(H)/x'(0) = e^{-H/T}
+    let d0 = x.derivative(0.0);
+    let tc = -hc / (x.derivative(hc) / d0).ln();
+    let dd0 = -d0 / tc;
+    let (xb, db) = (x.value(hc), x.derivative(hc));
+    // the quartic model: d0 t + dd0 t^2/2 + e s^3 + g H (s^4 - s^3) = sum_k c_k t^k / k!
+    let e = xb - (d0 * hc + dd0 * hc * hc / 2.0);
+    let g = db - (d0 + dd0 * hc + 3.0 * e / hc);
+    let c = [d0, dd0, 6.0 * (e / hc.powi(3) - g / (hc * hc)), 24.0 * g / hc.powi(3)];
+    let mut model = [0.0; 2];
+    for (k, ck) in c.iter().enumerate() {
+        let f = RampResponse::power(p, k as i32 + 1).unwrap().forces(0, hc);
+        model[0] += ck * f[0];
+        model[1] += ck * f[1];
+    }
+    let ts: Vec<f64> = (0..=60).map(|i| i as f64 * hc).collect();
+    let ex = exact_responses(p, &case.x1, &case.x2, &ts).unwrap();
+    let peak = ex.iter().map(|r| r.f1.abs().max(r.f2.abs())).fold(0.0, f64::max);
+    let dist = |f: [f64; 2], r: [f64; 2]| (f[0] - r[0]).abs().max((f[1] - r[1]).abs()) / peak;
+    let truth = [ex[1].f1, ex[1].f2];
+    let mut got = vec![];
+    for max_step in [1e-5, hc] {
+        let mut iso = Isolator::new(p, &Settings { max_step, ..Settings::default() }, 0.0, 0.0, 0.0).unwrap();
+        iso.step_to(hc, &Input { x: [0.0; 2], dx: [d0, 0.0], ddx: [dd0, 0.0] }).unwrap();
+        let o = iso.outputs_with_slopes([xb, 0.0], [Some(db), Some(0.0)]);
+        got.push(([o.f1, o.f2], max_step));
+    }
+    for (f, ms) in &got {
+        println!("max_step {ms:e}: {:.2e} of the peak from the exact response to the interpolant, {:.2e} from the true one", dist(*f, model), dist(*f, truth));
+    }
+    println!("the interpolant's exact response against the true one: {:.2e}", dist(model, truth));
+    // measured 4.6e-12 (sub-stepped), 4.3e-6 (one step), 1.6e-5 (the interpolant)
+    assert!(dist(got[0].0, model) <= 4.6e-11, "{:e}", dist(got[0].0, model));
+    assert!(dist(got[1].0, model) >= 1e-6 && dist(model, truth) >= 1e-5, "{:e} {:e}", dist(got[1].0, model), dist(model, truth));
 }
 
 /// The interval correction reaches into the far-history modes when a communication step
