@@ -18,6 +18,10 @@
 //!   -(h^2/12)(f_n + 10 f_{n-1} + f_{n-2})`, `f = F1 + F2`), which keeps the lightly damped
 //!   resonance free of the dispersion BDF2 puts there, with start-up weights for the
 //!   acceleration's `t` and `t^{1-a}` growth after t0 and after kinks;
+//! - what the scheme still gets wrong right after a kink (its slope, curvature and
+//!   third-derivative parts) is measured once per bushing and added to the outputs
+//!   (`kink_tables.rs`; the jumps of the higher derivatives come from the master's samples,
+//!   `OpenJumps`);
 //! - each level is affine in its unknown `y_n`: one scalar solve, no iteration
 //!   (`solve_level`).
 //!
@@ -598,12 +602,12 @@ pub struct IsolatorState {
     start_line: [f64; 2],
     /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
     start_slope: [f64; 2],
-    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenCurvature`])
+    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenJumps`])
     #[serde(default)]
     start_higher: Higher,
-    /// the curvature that awaits the master's next sample
+    /// the kink (or t0) whose higher jumps await the master's next sample
     #[serde(default)]
-    curv_open: OpenCurvature,
+    open_jumps: OpenJumps,
     /// committed grid levels
     n: u64,
     /// current time (t0 + n h + offset, as the caller's communication points give it)
@@ -831,7 +835,7 @@ struct Kink {
     slope: [f64; 2],
     /// jumps of the second and third derivatives of each input with a slope jump [m/s^2,
     /// m/s^3] (the kink tables' higher parts; provisional until the master's next sample, see
-    /// [`OpenCurvature`])
+    /// [`OpenJumps`])
     #[serde(default)]
     higher: Higher,
     /// the input model's second and third derivatives on the way into the kink
@@ -844,7 +848,7 @@ struct Kink {
 /// step's end is: they stay open until then (the outputs at that end use the sample the
 /// master has set).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-enum OpenCurvature {
+enum OpenJumps {
     #[default]
     None,
     Start,
@@ -894,7 +898,7 @@ impl Clone for ElementMemory {
 
 impl Clone for IsolatorState {
     fn clone(&self) -> Self {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, curv_open, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, open_jumps, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
         IsolatorState {
             params: *params,
             settings: *settings,
@@ -907,7 +911,7 @@ impl Clone for IsolatorState {
             start_line: *start_line,
             start_slope: *start_slope,
             start_higher: *start_higher,
-            curv_open: *curv_open,
+            open_jumps: *open_jumps,
             n: *n,
             t: *t,
             x_now: *x_now,
@@ -929,7 +933,7 @@ impl Clone for IsolatorState {
     /// Field by field, reusing the history buffers (the destructuring names every field, so
     /// a new one cannot be forgotten here).
     fn clone_from(&mut self, src: &Self) {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, curv_open, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
+        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, open_jumps, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
         self.params = *params;
         self.settings = *settings;
         self.t0 = *t0;
@@ -941,7 +945,7 @@ impl Clone for IsolatorState {
         self.start_line = *start_line;
         self.start_slope = *start_slope;
         self.start_higher = *start_higher;
-        self.curv_open = *curv_open;
+        self.open_jumps = *open_jumps;
         self.n = *n;
         self.t = *t;
         self.x_now = *x_now;
@@ -1133,9 +1137,9 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     if st.kinks_until != until {
         return Err(bad_state("state.kinks_until", st.kinks_until as f64, "the last level the kinks reach"));
     }
-    if let OpenCurvature::Kink(i) = st.curv_open {
+    if let OpenJumps::Kink(i) = st.open_jumps {
         if !(i < MAX_KINKS && st.kinks[i].level > 0) {
-            return Err(bad_state("state.curv_open", i as f64, "the slot of a registered kink"));
+            return Err(bad_state("state.open_jumps", i as f64, "the slot of a registered kink"));
         }
     }
     for k in &st.kinks {
@@ -1245,7 +1249,7 @@ impl Isolator {
             start_line: [x1, x2],
             start_slope: [0.0; 2],
             start_higher: [[0.0; 2]; 2],
-            curv_open: OpenCurvature::None,
+            open_jumps: OpenJumps::None,
             ch: [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)],
             n: 0,
             t: t0,
@@ -1388,8 +1392,8 @@ impl Isolator {
 
     /// `o` (the scheme's outputs at `level` levels from t0) plus the kink tables' corrections
     /// for the kink at t0 and the kinks since (`kink_tables.rs`).
-    /// `open`: the curvature after the open kink (or t0) from the master's sample at the
-    /// current node (`open_curvature_now`), `None` for its provisional value.
+    /// `open`: the higher derivatives after the open kink (or t0) from the master's sample at the
+    /// current node (`open_jumps_now`), `None` for its provisional value.
     #[inline(always)]
     fn corrected(&self, o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
         // past the table of t0 (level >= n >= its length) with no kink active: nothing to add
@@ -1410,16 +1414,16 @@ impl Isolator {
         }
         let len = KINK_TABLE_LEN as u64;
         if start && st.n < len {
-            let higher = match (st.curv_open, open) {
-                (OpenCurvature::Start, Some(c)) => masked(st.start_slope, c, [[0.0; 2]; 2]),
+            let higher = match (st.open_jumps, open) {
+                (OpenJumps::Start, Some(c)) => masked(st.start_slope, c, [[0.0; 2]; 2]),
                 _ => st.start_higher,
             };
             t.at(KinkKind::Start, level, &Jumps { slope: st.start_slope, higher }, &mut o);
         }
         if st.kinks_until != 0 {
             for (slot, k) in st.kinks.iter().enumerate().filter(|(_, k)| k.level > 0 && st.n < k.level + len) {
-                let higher = match (st.curv_open, open) {
-                    (OpenCurvature::Kink(i), Some(c)) if i == slot => masked(k.slope, c, k.left),
+                let higher = match (st.open_jumps, open) {
+                    (OpenJumps::Kink(i), Some(c)) if i == slot => masked(k.slope, c, k.left),
                     _ => k.higher,
                 };
                 t.at(KinkKind::at_level(k.level), level - k.level as f64, &Jumps { slope: k.slope, higher }, &mut o);
@@ -1436,7 +1440,7 @@ impl Isolator {
     /// (`F1 -= k1 dx1`, `F2 -= k2 dx2`) and the rest follows in the next step.
     /// The outputs are affine in `x`; [`Isolator::feedthrough`] is their exact slope.
     pub fn outputs_with(&self, x: [f64; 2]) -> Outputs {
-        self.corrected(self.outputs_with_raw(x), self.level_now(), self.open_curvature_now(x, [None; 2]))
+        self.corrected(self.outputs_with_raw(x), self.level_now(), self.open_jumps_now(x, [None; 2]))
     }
 
     /// [`Isolator::outputs_with`] with the master's slopes for the current time where it
@@ -1459,7 +1463,7 @@ impl Isolator {
             }
             _ => self.outputs_with_raw(x),
         };
-        self.corrected(raw, self.level_now(), self.open_curvature_now(x, slopes))
+        self.corrected(raw, self.level_now(), self.open_jumps_now(x, slopes))
     }
 
     /// The exact slope of [`Isolator::outputs_with_slopes`] in the values `x` (slopes and
@@ -1544,12 +1548,12 @@ impl Isolator {
     fn add_open_correction_slope(&self, jac: &mut [[f64; 2]; 3], x: [f64; 2], slopes: [Option<f64>; 2]) {
         let st = &self.st;
         let Some(t) = &self.kernel.kinks else { return };
-        if st.curv_open == OpenCurvature::None || st.pending.is_none() || t.h != st.h {
+        if st.open_jumps == OpenJumps::None || st.pending.is_none() || t.h != st.h {
             return;
         }
-        let (kind, level, slope) = match st.curv_open {
-            OpenCurvature::Start if st.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.start_slope),
-            OpenCurvature::Kink(i) => (KinkKind::at_level(st.kinks[i].level), st.kinks[i].level, st.kinks[i].slope),
+        let (kind, level, slope) = match st.open_jumps {
+            OpenJumps::Start if st.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.start_slope),
+            OpenJumps::Kink(i) => (KinkKind::at_level(st.kinks[i].level), st.kinks[i].level, st.kinks[i].slope),
             _ => return,
         };
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
@@ -1642,7 +1646,7 @@ impl Isolator {
             _ => (None, 0.0),
         };
         // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
-        let open = self.open_curvature_now(x, slopes);
+        let open = self.open_jumps_now(x, slopes);
         let committed = (st.n.min(2) + 1) as usize;
         let mut pts: [Outputs; 4] = [Outputs::default(); 4];
         let mut m = 0;
@@ -1786,41 +1790,41 @@ impl Isolator {
         }
     }
 
-    /// The open curvature (see [`OpenCurvature`]) from the master's sample at the end of the
+    /// The open higher jumps (see [`OpenJumps`]) from the master's sample at the end of the
     /// step that started at it (`found` by `slope_jumps` at that end; `None` off the grid,
     /// where it keeps its provisional value).
     #[inline]
-    fn close_curvature(&mut self, found: &Option<SlopeJumps>) {
-        if self.st.curv_open == OpenCurvature::None {
+    fn close_jumps(&mut self, found: &Option<SlopeJumps>) {
+        if self.st.open_jumps == OpenJumps::None {
             return;
         }
-        let open = std::mem::take(&mut self.st.curv_open);
+        let open = std::mem::take(&mut self.st.open_jumps);
         let Some(j) = found else { return };
         let right = j.start_higher([true; 2]);
         match open {
-            OpenCurvature::None => {}
-            OpenCurvature::Start => self.st.start_higher = masked(self.st.start_slope, right, [[0.0; 2]; 2]),
-            OpenCurvature::Kink(slot) => {
+            OpenJumps::None => {}
+            OpenJumps::Start => self.st.start_higher = masked(self.st.start_slope, right, [[0.0; 2]; 2]),
+            OpenJumps::Kink(slot) => {
                 let k = &mut self.st.kinks[slot];
                 k.higher = masked(k.slope, right, k.left);
             }
         }
     }
 
-    /// The curvature of the open kink (or t0) after it if the master's sample at the current
-    /// node were `x` with `slopes` (`None`: not given), for the outputs here; `None` when no
-    /// curvature is open or the current time is not the node that ends its step.
+    /// The second and third derivatives after the open kink (or t0) if the master's sample at
+    /// the current node were `x` with `slopes` (`None`: not given), for the outputs here;
+    /// `None` when no jumps are open or the current time is not the node that ends its step.
     #[inline(always)]
-    fn open_curvature_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
-        if self.st.curv_open == OpenCurvature::None || self.st.pending.is_none() {
+    fn open_jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
+        if self.st.open_jumps == OpenJumps::None || self.st.pending.is_none() {
             return None;
         }
-        self.open_curvature_at(x, slopes)
+        self.open_jumps_at(x, slopes)
     }
 
-    /// [`Isolator::open_curvature_now`] when a curvature is open.
+    /// [`Isolator::open_jumps_now`] when jumps are open.
     #[inline(never)]
-    fn open_curvature_at(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
+    fn open_jumps_at(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
         let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1)?;
         Some(found.start_higher(slopes.map(|d| d.is_some())))
@@ -1849,11 +1853,11 @@ impl Isolator {
             }
             let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
             // the higher jumps of the inputs with a kink: provisional (the master's second
-            // derivative, 0 with order 1) until the next sample (`close_curvature`)
+            // derivative, 0 with order 1) until the next sample (`close_jumps`)
             let left = masked(slope, model.end(), [[0.0; 2]; 2]);
             let higher = masked(slope, [ddx, [0.0; 2]], left);
             self.st.kinks[slot] = Kink { level, slope, higher, left };
-            self.st.curv_open = OpenCurvature::Kink(slot);
+            self.st.open_jumps = OpenJumps::Kink(slot);
             self.st.kinks_until = level + CORRECTION_LEN as u64;
         } else if self.st.kinks_until != 0 && self.st.n > self.st.kinks_until {
             self.st.kinks = [Kink::default(); MAX_KINKS];
@@ -2646,10 +2650,10 @@ impl Isolator {
         }
         self.st.interval = None;
         self.resp_kind = RespKind::None;
-        self.close_curvature(&found);
+        self.close_jumps(&found);
         self.detect_kink(found, input.ddx);
         if first {
-            self.st.curv_open = OpenCurvature::Start;
+            self.st.open_jumps = OpenJumps::Start;
         }
         self.st.last_input = Some((t_start, *input));
         let xin = |t: f64| {
