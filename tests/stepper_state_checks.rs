@@ -132,3 +132,23 @@ fn the_smallest_order_runs_finite() {
         assert!((o.f1 + o.f2).abs() <= 1e-9 * o.f1.abs(), "{o:?}");
     }
 }
+
+/// The largest mass the parameters allow (found by the FMI fuzz test, seed
+/// 0xcc26d754008c4f0e: `2 m` overflowed to inf and `inf * 0` made Numerov's step NaN, and the
+/// instance went on with a NaN state that its own serialized FMU state then refused): the
+/// mass holds still, the forces stay finite and the state round-trips. (Its input limit is
+/// 0: a nonzero displacement is refused with the overflow message.)
+#[test]
+fn the_largest_mass_runs_finite() {
+    let p = Params { m: f64::MAX, ..Params::default() };
+    let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+    let y0 = iso.outputs().y;
+    for n in 1..=2000u64 {
+        let o = iso.step_to(n as f64 * 1e-5, &Input { x: [0.0, 0.0], ..Input::default() }).unwrap();
+        assert!(o.f1.is_finite() && o.f2.is_finite() && o.y.is_finite(), "n = {n}: {o:?}");
+        assert_eq!(o.y, y0, "n = {n}");
+    }
+    let json = serde_json::to_value(&iso).unwrap();
+    let back: Isolator = serde_json::from_value(json).unwrap();
+    assert_eq!(back, iso);
+}

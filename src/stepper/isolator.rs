@@ -526,7 +526,7 @@ impl LateLevel {
         for i in 0..2 {
             offset += -self.k[i] * x[i] - self.w_unknown[i] * (x[i] + u0[i]) + known[i];
         }
-        let yn = (2.0 * m * y[0] - m * y[1] - self.h2 * (offset + 10.0 * f[0] + f[1])) * self.inv_den;
+        let yn = (m * (2.0 * y[0] - y[1]) - self.h2 * (offset + 10.0 * f[0] + f[1])) * self.inv_den;
         let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
         let force = [self.k[0] * (yn - x[0]) + self.w_unknown[0] * v[0] + known[0], self.k[1] * (yn - x[1]) + self.w_unknown[1] * v[1] + known[1]];
         (yn, v, force)
@@ -1916,7 +1916,8 @@ impl Isolator {
     /// unknown `y`. Numerov's step for `m y'' = -f`,
     /// `m (y_{n+1} - 2 y_n + y_{n-1}) = -(h^2/12)(f_{n+1} + 10 f_n + f_{n-1}) - h^2 kappa_{n+1} f_1`
     /// (`kappa` the start-up weights of `start_weight`, zero after START_LEN levels), gives
-    /// `y = (2 m y_n - m y_{n-1} - (h^2/12)(B + 10 f_n + f_{n-1}) - h^2 kappa f_1) / (m + (h^2/12) A)`.
+    /// `y = (m (2 y_n - y_{n-1}) - (h^2/12)(B + 10 f_n + f_{n-1}) - h^2 kappa f_1) / (m + (h^2/12) A)`
+    /// (m factored out: `2 m` overflows for a mass near the largest double).
     /// Level 1 replaces Numerov (whose stencil would reach across t0 into the constant
     /// history) by `y_1 = y_0 + h^2 int_0^1 (1-s) y''(s h) ds` with
     /// `y'' = -(f_0 (1 - phi) + f_1 phi)/m`, `phi` the acceleration shape after the inputs'
@@ -1973,7 +1974,7 @@ impl Isolator {
         } else {
             let h2 = hh / 12.0;
             let kappa = if level <= START_LEN { self.start_weight(level) * c.f_first } else { 0.0 };
-            ((2.0 * m * c.y[0] - m * c.y[1] - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa + hh * c.kink_mass) / (m + h2 * slope), h2)
+            ((m * (2.0 * c.y[0] - c.y[1]) - h2 * (offset + 10.0 * c.f[0] + c.f[1]) - hh * kappa + hh * c.kink_mass) / (m + h2 * slope), h2)
         };
         let mut v = [0.0; 2];
         let mut force = [0.0; 2];
