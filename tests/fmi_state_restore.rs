@@ -167,3 +167,33 @@ fn edited_copies_inside_the_solver_state_are_rejected() {
     expect_rejected(&f, &rechecksum(e), "solver's time", "time");
     assert_eq!(deserialize(&f, &b), fmi2OK);
 }
+
+/// What the instance itself produces is restorable (found by the FMI fuzz test, seed
+/// 0x6dec87b1b736bfbf): a step from a communication point one ulp after the FMU's time with a
+/// step size below the time's rounding (`t + h == t`) leaves an input sample at the time
+/// itself, which the restore check took for a sample from the future.
+#[test]
+fn a_step_below_the_times_rounding_leaves_a_restorable_state() {
+    let (f, _) = stepped();
+    let t = 30.0 * H;
+    let tp = f64::from_bits(t.to_bits() + 1);
+    let h = tp * 1e-17;
+    assert_eq!(tp + h, tp);
+    assert_eq!(f.step(tp, h), fmi2OK, "{:?}", f.messages());
+    let mut s: fmi2FMUstate = std::ptr::null_mut();
+    let mut n = 0usize;
+    let mut b;
+    unsafe {
+        assert_eq!(fmi2GetFMUstate(f.c, &mut s), fmi2OK);
+        assert_eq!(fmi2SerializedFMUstateSize(f.c, s, &mut n), fmi2OK);
+        b = vec![0u8; n];
+        assert_eq!(fmi2SerializeFMUstate(f.c, s, b.as_mut_ptr() as *mut fmi2Byte, n), fmi2OK);
+        assert_eq!(fmi2FreeFMUstate(f.c, &mut s), fmi2OK);
+    }
+    let m = snapshot::from_bytes(&b).unwrap();
+    assert!(m.samples[0].is_some_and(|(ts, _)| ts == m.time), "{:?} {}", m.samples, m.time);
+    let g = Fmu::new();
+    g.init(0.0, Some(0.1));
+    assert_eq!(deserialize(&g, &b), fmi2OK, "{:?}", g.messages());
+    assert_eq!(bits(&run(&g, tp, H, 10)), bits(&run(&f, tp, H, 10)));
+}

@@ -152,3 +152,29 @@ fn the_largest_mass_runs_finite() {
     let back: Isolator = serde_json::from_value(json).unwrap();
     assert_eq!(back, iso);
 }
+
+/// A first step shorter than half the grid step keeps the grid step, and the inputs are
+/// continued to its first node (`x + x' h`, and between nodes to the next one): the input
+/// check covers that reach, not the step's own length (found by the FMI fuzz test, seed
+/// 0x356be2e58ef9407f: such a line had grown past what a restored state may hold, so the
+/// instance's own serialized state was refused). The step is refused before anything
+/// changes; the instance goes on.
+#[test]
+fn the_input_check_covers_the_continuation_to_the_next_grid_node() {
+    let p = Params::default();
+    let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
+    let before = iso.clone();
+    let (dt, h) = (1e-30, iso.grid_step());
+    let dx = 2.0 * iso.input_limit() / h;
+    // within the limit over dt alone, beyond it over the grid step
+    assert!(dt * dx <= iso.input_limit());
+    match iso.step_to(dt, &Input { x: [0.0; 2], dx: [dx, 0.0], ..Input::default() }) {
+        Err(e) => assert!(e.to_string().contains("the forces would overflow"), "{e}"),
+        Ok(o) => panic!("accepted: {o:?}"),
+    }
+    assert_eq!(iso, before);
+    let o = iso.step_to(1e-5, &Input { x: [0.0; 2], dx: [1e-3, 0.0], ..Input::default() }).unwrap();
+    assert!(o.f1.is_finite());
+    let back: Isolator = serde_json::from_value(serde_json::to_value(&iso).unwrap()).unwrap();
+    assert_eq!(back, iso);
+}

@@ -833,7 +833,8 @@ impl Model {
             if !(t.is_finite() && x.iter().all(|v| v.is_finite())) {
                 return Err("an input sample is not finite".into());
             }
-            if *t < self.start_time - time_tol(self.start_time) || *t >= later {
+            // a step shorter than the time's rounding leaves a sample at the time itself
+            if *t < self.start_time - time_tol(self.start_time) || *t > later {
                 return Err(format!("the input sample at t = {t:e} is not between the start time and the time {later:e} after it"));
             }
             later = *t;

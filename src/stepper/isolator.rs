@@ -2583,8 +2583,13 @@ impl Isolator {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::Step { dt, reason: "the step size must be finite and > 0".into() });
         }
+        let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
+        let h = if first { self.first_grid_step(dt) } else { self.st.h };
         let lim = self.input_limit();
-        let reach = |i: usize| (input.x[i].abs() + dt * (input.dx[i].abs() + 0.5 * dt * input.ddx[i].abs())) <= lim;
+        // the inputs are continued up to the grid node after t_end (a provisional level between
+        // nodes, the first step's line x + x' h when it is shorter than the grid step)
+        let span = dt + h;
+        let reach = |i: usize| (input.x[i].abs() + span * (input.dx[i].abs() + 0.5 * span * input.ddx[i].abs())) <= lim;
         if !(reach(0) && reach(1)) {
             for (name, v) in [
                 ("x1", input.x[0]),
@@ -2606,8 +2611,6 @@ impl Isolator {
             });
         }
         // every check before any change of the state: a rejected step leaves it as it was
-        let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
-        let h = if first { self.first_grid_step(dt) } else { self.st.h };
         let tol = snap_tolerance(h, t_end);
         // t_end > t0 here, so truncation is the floor (and avoids a libm call per step)
         let n_end = (((t_end - self.st.t0 + tol) / h) as u64) as f64;
