@@ -37,7 +37,7 @@
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::kink_tables::{self, Higher, Jumps, KinkKind, KinkTables, KINK_TABLE_LEN, PARTS};
-use super::lanes::{detect_simd, dot, full_sum, run, update_modes, AtWidth, Simd, Width, LANES};
+use super::lanes::{detect_simd, full_sum, run, AtWidth, Simd, Width, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
 use super::weights::WeightRecursion;
@@ -392,22 +392,20 @@ impl ElementMemory {
     #[inline]
     fn history(&self, k: &ElementKernel, memory: Memory) -> f64 {
         match memory {
-            Memory::Compressed => {
-                dot(&k.w[1..], &self.ring[self.head..self.head + RECENT], k.simd) + self.far
-            }
+            Memory::Compressed => self.history_at(k, k.simd),
             Memory::Full => full_sum(&self.all_w, &self.all),
         }
     }
 
     /// [`ElementMemory::history`] with the compressed memory at the vector width `w` (the
-    /// late path, compiled for the width: `lanes::run`).
+    /// late path, compiled for the width: `lanes::run`; elsewhere `k.simd`, chosen per call).
     #[inline(always)]
     fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
         w.dot(&k.w[1..], &self.ring[self.head..self.head + RECENT]) + self.far
     }
 
-    /// [`ElementMemory::push`] of a level after the second with the compressed memory, at the
-    /// vector width `w`.
+    /// The compressed memory's part of [`ElementMemory::push`] at the vector width `w`: the
+    /// recent window takes `v`, the value it drops enters the far-history modes.
     #[inline(always)]
     fn push_late_at<W: Width>(&mut self, k: &ElementKernel, v: f64, w: W) {
         let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
@@ -434,14 +432,7 @@ impl ElementMemory {
             self.v12[level as usize - 1] = v;
         }
         match memory {
-            Memory::Compressed => {
-                let head = if self.head == 0 { RECENT - 1 } else { self.head - 1 };
-                let dropped = self.ring[head]; // v_{n-L}
-                self.ring[head] = v;
-                self.ring[head + RECENT] = v;
-                self.head = head;
-                self.far = update_modes(&mut self.modes, &k.far_d, &k.far_c, dropped, k.simd);
-            }
+            Memory::Compressed => self.push_late_at(k, v, k.simd),
             Memory::Full => {
                 self.all.push(v);
                 let n = self.all.len();

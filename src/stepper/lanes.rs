@@ -235,10 +235,22 @@ mod x86 {
     }
 }
 
+/// The slices' contract of every `dot` (the SIMD code reads LANES values per chunk).
+#[inline(always)]
+fn check_dot(a: &[f64], b: &[f64]) {
+    assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+}
+
+/// The slices' contract of every `update_modes`.
+#[inline(always)]
+fn check_modes(modes: &[f64], d: &[f64], c: &[f64]) {
+    assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+}
+
 /// `sum a_i b_i` over two slices of the same length, a multiple of LANES.
 #[inline]
 pub fn dot(a: &[f64], b: &[f64], simd: Simd) -> f64 {
-    assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+    check_dot(a, b);
     match simd {
         // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
         // lengths are checked above.
@@ -255,7 +267,7 @@ pub fn dot(a: &[f64], b: &[f64], simd: Simd) -> f64 {
 /// length, a multiple of LANES.
 #[inline]
 pub fn update_modes(modes: &mut [f64], d: &[f64], c: &[f64], v: f64, simd: Simd) -> f64 {
-    assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+    check_modes(modes, d, c);
     match simd {
         // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
         // lengths are checked above.
@@ -279,6 +291,19 @@ pub trait Width: Copy {
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64;
 }
 
+/// The width chosen per call ([`dot`], [`update_modes`]: a dispatch on the value), for code
+/// outside [`run`].
+impl Width for Simd {
+    #[inline]
+    fn dot(self, a: &[f64], b: &[f64]) -> f64 {
+        dot(a, b, self)
+    }
+    #[inline]
+    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
+        update_modes(modes, d, c, v, self)
+    }
+}
+
 /// The portable code.
 #[derive(Clone, Copy, Debug)]
 pub struct Portable;
@@ -286,12 +311,12 @@ pub struct Portable;
 impl Width for Portable {
     #[inline(always)]
     fn dot(self, a: &[f64], b: &[f64]) -> f64 {
-        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        check_dot(a, b);
         dot_base(a, b)
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        check_modes(modes, d, c);
         update_modes_base(modes, d, c, v)
     }
 }
@@ -305,13 +330,13 @@ pub struct Avx2(());
 impl Width for Avx2 {
     #[inline(always)]
     fn dot(self, a: &[f64], b: &[f64]) -> f64 {
-        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        check_dot(a, b);
         // SAFETY: an Avx2 value exists only on a CPU with AVX2 (`run`); lengths checked above
         unsafe { x86::dot_avx2(a, b) }
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        check_modes(modes, d, c);
         // SAFETY: as in `dot` (inlined into `run_avx2`, compiled with AVX2)
         unsafe { x86::update_modes_avx2_inline(modes, d, c, v) }
     }
@@ -326,13 +351,13 @@ pub struct Avx512(());
 impl Width for Avx512 {
     #[inline(always)]
     fn dot(self, a: &[f64], b: &[f64]) -> f64 {
-        assert!(a.len() == b.len() && a.len().is_multiple_of(LANES));
+        check_dot(a, b);
         // SAFETY: an Avx512 value exists only on a CPU with AVX-512F (`run`); lengths checked above
         unsafe { x86::dot_avx512(a, b) }
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
-        assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
+        check_modes(modes, d, c);
         // SAFETY: as in `dot` (inlined into `run_avx512`, compiled with AVX-512F)
         unsafe { x86::update_modes_avx512_inline(modes, d, c, v) }
     }
