@@ -752,12 +752,8 @@ impl StepModel {
     /// `x''`, `x'''` at the step's start without the end-slope term: `x''_a + 2 e / H^2` and
     /// 0 (q = 2), `x''_a` and `6 e / H^3` (q = 3).
     fn start(&self) -> Higher {
-        let (h1, h2) = (self.inv_h, self.inv_h * self.inv_h);
-        if self.q == 2.0 {
-            [[0, 1].map(|i| self.ddx[i] + 2.0 * self.e[i] * h2), [0.0; 2]]
-        } else {
-            [self.ddx, [0, 1].map(|i| 6.0 * self.e[i] * h2 * h1)]
-        }
+        let (d, _) = self.per_e();
+        [[0, 1].map(|i| self.ddx[i] + d[0] * self.e[i]), [0, 1].map(|i| d[1] * self.e[i])]
     }
 
     /// `x''`, `x'''` at the step's end without the end-slope term (a kink there):
@@ -1488,12 +1484,17 @@ impl Isolator {
     /// `outputs_with_slopes`, `feedthrough_with_slopes` and `output_derivatives_with_slopes`
     /// apply.
     fn slope_mismatch_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [f64; 2] {
-        if slopes == [None; 2] {
+        if slopes == [None; 2] || self.st.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
         }
+        self.jumps_now(x, slopes).map_or([0.0; 2], |j| j.hermite_g(slopes.map(|d| d.is_some())))
+    }
+
+    /// [`Isolator::slope_jumps`] of the master's sample `x`, `slopes` (`None`: not given) at
+    /// the current time, the node that ends the pending step.
+    fn jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<SlopeJumps> {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-        let g = self.end_slope_mismatch(&self.slope_jumps(self.st.t, &sample, self.st.n + 1));
-        [0, 1].map(|i| if slopes[i].is_some() { g[i] } else { 0.0 })
+        self.slope_jumps(self.st.t, &sample, self.st.n + 1)
     }
 
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
@@ -1547,8 +1548,7 @@ impl Isolator {
             OpenJumps::Kink(i) => (KinkKind::at_level(st.kinks[i].level), st.kinks[i].level, st.kinks[i].slope),
             _ => return,
         };
-        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-        let Some(found) = self.slope_jumps(st.t, &sample, st.n + 1) else { return };
+        let Some(found) = self.jumps_now(x, slopes) else { return };
         let g_on = found.hermite_g(slopes.map(|d| d.is_some())).map(|g| g != 0.0);
         let ((per_e, g_e), per_g) = (found.model.per_e(), found.model.per_g());
         let m = st.n + 1 - level;
@@ -1775,10 +1775,7 @@ impl Isolator {
         if self.st.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
         }
-        match found {
-            Some(j) => [0, 1].map(|i| if j.kink[i] != 0.0 || j.ramp[i] { 0.0 } else { j.jumps[i] }),
-            None => [0.0; 2],
-        }
+        found.as_ref().map_or([0.0; 2], |j| j.hermite_g([true; 2]))
     }
 
     /// The open higher jumps (see [`OpenJumps`]) from the master's sample at the end of the
@@ -1816,9 +1813,7 @@ impl Isolator {
     /// [`Isolator::open_jumps_now`] when jumps are open.
     #[inline(never)]
     fn open_jumps_at(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
-        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-        let found = self.slope_jumps(self.st.t, &sample, self.st.n + 1)?;
-        Some(found.start_higher(slopes.map(|d| d.is_some())))
+        Some(self.jumps_now(x, slopes)?.start_higher(slopes.map(|d| d.is_some())))
     }
 
     /// Registers a kink at the current node when the master's slope for the step starting
