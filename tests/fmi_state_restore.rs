@@ -22,6 +22,12 @@ fn stepped() -> (Fmu, Vec<u8>) {
     f.init(0.0, Some(0.1));
     assert_eq!(f.set(&[Var::X2], &[2e-4]), fmi2OK);
     run(&f, 0.0, H, 30);
+    let b = serialize(&f);
+    (f, b)
+}
+
+/// The serialized state of `f` now (fmi2GetFMUstate, fmi2SerializeFMUstate).
+fn serialize(f: &Fmu) -> Vec<u8> {
     let mut s: fmi2FMUstate = std::ptr::null_mut();
     let mut n = 0usize;
     let mut b;
@@ -32,7 +38,7 @@ fn stepped() -> (Fmu, Vec<u8>) {
         assert_eq!(fmi2SerializeFMUstate(f.c, s, b.as_mut_ptr() as *mut fmi2Byte, n), fmi2OK);
         assert_eq!(fmi2FreeFMUstate(f.c, &mut s), fmi2OK);
     }
-    (f, b)
+    b
 }
 
 /// Deserializes `bytes` into `f`: the status and, on success, restores and frees the state.
@@ -180,16 +186,7 @@ fn a_step_below_the_times_rounding_leaves_a_restorable_state() {
     let h = tp * 1e-17;
     assert_eq!(tp + h, tp);
     assert_eq!(f.step(tp, h), fmi2OK, "{:?}", f.messages());
-    let mut s: fmi2FMUstate = std::ptr::null_mut();
-    let mut n = 0usize;
-    let mut b;
-    unsafe {
-        assert_eq!(fmi2GetFMUstate(f.c, &mut s), fmi2OK);
-        assert_eq!(fmi2SerializedFMUstateSize(f.c, s, &mut n), fmi2OK);
-        b = vec![0u8; n];
-        assert_eq!(fmi2SerializeFMUstate(f.c, s, b.as_mut_ptr() as *mut fmi2Byte, n), fmi2OK);
-        assert_eq!(fmi2FreeFMUstate(f.c, &mut s), fmi2OK);
-    }
+    let b = serialize(&f);
     let m = snapshot::from_bytes(&b).unwrap();
     assert!(m.samples[0].is_some_and(|(ts, _)| ts == m.time), "{:?} {}", m.samples, m.time);
     let g = Fmu::new();
