@@ -71,9 +71,12 @@ pub fn bdf_order(alpha: f64) -> usize {
 /// accuracy tests move (preloaded sine 4.5e-9 -> 2.6e-8 of peak), at L = 40 it is 5e-11 and
 /// they do not (4th digit). 40 against 64: 71 instead of 70 modes (both 9 vectors of
 /// LANES) and 5 vectors in the dot product instead of 8, 70 -> 62 ns per internal step.
-/// A whole number of vector lanes.
-pub const RECENT: usize = 40;
-const _: () = assert!(RECENT.is_multiple_of(LANES));
+/// L = 41 = 1 + 40: the newest value's term `omega_1 v_n` is added apart from the dot product
+/// over the 40 older ones (whole vectors of LANES), so only one multiply and add of the
+/// history sum wait for `v_n` (the dot product and the modes run beside the step before;
+/// `ElementMemory::history_at`).
+pub const RECENT: usize = 41;
+const _: () = assert!((RECENT - 1).is_multiple_of(LANES));
 /// Number of levels over which the starting-weight and kink corrections of the convolution
 /// quadrature are applied: they decay like `n^{-1-a}` (at n = 1024 to ~1e-3 of the first);
 /// what is dropped there is below the scheme's own error (the accuracy tests, which see
@@ -401,7 +404,8 @@ impl ElementMemory {
     /// late path, compiled for the width: `lanes::run`; elsewhere `k.simd`, chosen per call).
     #[inline(always)]
     fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
-        w.dot(&k.w[1..], &self.ring[self.head..self.head + RECENT]) + self.far
+        // the newest value apart (RECENT's doc): the rest does not wait for it
+        k.w[1] * self.ring[self.head] + (w.dot(&k.w[2..], &self.ring[self.head + 1..self.head + RECENT]) + self.far)
     }
 
     /// The compressed memory's part of [`ElementMemory::push`] at the vector width `w`: the

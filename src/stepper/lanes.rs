@@ -1,17 +1,23 @@
 //! The two hot loops of the stepper (a dot product and the far-history recursion) with a
 //! fixed order of partial sums, and their dispatch to the widest vectors the CPU has.
-//! The arithmetic (lanes, chains, order, no FMA) is the same at every width, so results are
-//! the same bits on every x86_64 machine (tested below against the portable code).
+//! The arithmetic (lanes, chains, order, fused multiply-adds) is the same at every width, so
+//! results are the same bits on every x86_64 machine (tested below against the portable code,
+//! whose `mul_add` is the same single-rounding operation). Fused multiply-adds: the loops are
+//! bound by the throughput of vector arithmetic (one internal step is ~150 vector operations,
+//! most of them the modes'), and a product fused into its sum is one operation instead of two:
+//! 3 instead of 5 per mode and 1 instead of 2 per term of the dot product (60 -> 50 ns per
+//! internal step, `examples/step_cost 5000000 10`).
 //!
-//! Order: the data is cut into chunks of LANES values; chunk j is added lane by lane to
+//! Order: the data is cut into chunks of LANES values; chunk j is fused (product plus
+//! accumulator, one rounding) lane by lane into
 //! accumulator `j % CHAINS` (CHAINS independent dependency chains, so consecutive adds do
 //! not wait on each other's latency); the accumulators are combined as
 //! `(acc0 + acc1) + (acc2 + acc3)` lane by lane, and the LANES lanes as a tree,
 //! `((l0 + l4) + (l2 + l6)) + ((l1 + l5) + (l3 + l7))` (the order of a vector reduction:
-//! halves added). Both sums sit on the dependency chain from one internal step to the next
-//! (the history of the next level needs them), so their latency is the step's: 3 + 2 + 3
-//! dependent adds for the 64-value window instead of 8 + 7 with one accumulator and a
-//! sequential reduction.
+//! halves added). The chains keep the sums' latency short (2 + 2 + 3 dependent operations
+//! for the 40-value window instead of 5 + 7 with one accumulator and a sequential
+//! reduction); neither sum waits for the newest value (`RECENT`), so they run beside the
+//! step before.
 
 /// Lanes of the partial sums below: fixed, so results are the same bits on every run.
 pub const LANES: usize = 8;
@@ -31,19 +37,21 @@ fn reduce(acc: &[[f64; LANES]; CHAINS]) -> f64 {
 }
 
 /// `sum a_i b_i` in the order of the module doc (portable code). The length is a multiple of
-/// LANES (RECENT is).
+/// LANES (RECENT - 1 is).
 fn dot_base(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [[0.0; LANES]; CHAINS];
     for (j, (xa, xb)) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)).enumerate() {
         let acc = &mut acc[j % CHAINS];
         for l in 0..LANES {
-            acc[l] += xa[l] * xb[l];
+            acc[l] = xa[l].mul_add(xb[l], acc[l]);
         }
     }
     reduce(&acc)
 }
 
-/// Far-history recursion `N_k <- N_k + (v - d_k N_k)` and the new sum `sum_k c_k N_k`
+/// Far-history recursion `N_k <- (N_k + v) - d_k N_k` (one rounding for the product and
+/// the difference: the slowest modes, `d_k` ~ 1e-12, lose nothing to `1 - d_k`) and the new
+/// sum `sum_k c_k N_k`
 /// (portable code). The length is a multiple of LANES (the mode tables are padded with
 /// inert modes d = 1, c = 0).
 fn update_modes_base(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
@@ -51,14 +59,14 @@ fn update_modes_base(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
     for (j, ((nk, dk), ck)) in modes.chunks_exact_mut(LANES).zip(d.chunks_exact(LANES)).zip(c.chunks_exact(LANES)).enumerate() {
         let acc = &mut acc[j % CHAINS];
         for l in 0..LANES {
-            nk[l] += v - dk[l] * nk[l];
-            acc[l] += ck[l] * nk[l];
+            nk[l] = (-dk[l]).mul_add(nk[l], nk[l] + v);
+            acc[l] = ck[l].mul_add(nk[l], acc[l]);
         }
     }
     reduce(&acc)
 }
 
-/// Vector width the CPU offers for the two hot loops; the arithmetic (lanes, order, no FMA)
+/// Vector width the CPU offers for the two hot loops; the arithmetic (lanes, order, fused multiply-adds)
 /// is the same at every width, so results are the same bits on every x86_64 machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Simd {
@@ -73,7 +81,7 @@ pub fn detect_simd() -> Simd {
         if std::arch::is_x86_feature_detected!("avx512f") {
             return Simd::Avx512;
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
             return Simd::Avx2;
         }
     }
@@ -131,7 +139,7 @@ mod x86 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(a.len() / LANES, _mm512_setzero_pd(), |acc, j| unsafe {
-            _mm512_add_pd(acc, _mm512_mul_pd(_mm512_loadu_pd(pa.add(j * LANES)), _mm512_loadu_pd(pb.add(j * LANES))))
+            _mm512_fmadd_pd(_mm512_loadu_pd(pa.add(j * LANES)), _mm512_loadu_pd(pb.add(j * LANES)), acc)
         });
         tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)))
     }
@@ -156,15 +164,15 @@ mod x86 {
         let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
             let o = j * LANES;
             let nk = _mm512_loadu_pd(pm.add(o));
-            let nk = _mm512_add_pd(nk, _mm512_sub_pd(vv, _mm512_mul_pd(_mm512_loadu_pd(pd.add(o)), nk)));
+            let nk = _mm512_fnmadd_pd(_mm512_loadu_pd(pd.add(o)), nk, _mm512_add_pd(nk, vv));
             _mm512_storeu_pd(pm.add(o), nk);
-            _mm512_add_pd(acc, _mm512_mul_pd(_mm512_loadu_pd(pc.add(o)), nk))
+            _mm512_fmadd_pd(_mm512_loadu_pd(pc.add(o)), nk, acc)
         });
         // SAFETY: as above
         unsafe { tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3))) }
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn tree256(lo: __m256d, hi: __m256d) -> f64 {
         let q = _mm256_add_pd(lo, hi);
         let r = _mm_add_pd(_mm256_castpd256_pd128(q), _mm256_extractf128_pd::<1>(q));
@@ -175,12 +183,12 @@ mod x86 {
     #[derive(Clone, Copy)]
     struct Pair(__m256d, __m256d);
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn add_pair(x: Pair, y: Pair) -> Pair {
         Pair(_mm256_add_pd(x.0, y.0), _mm256_add_pd(x.1, y.1))
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub unsafe fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
@@ -188,15 +196,15 @@ mod x86 {
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(a.len() / LANES, z, |acc, j| unsafe {
             let o = j * LANES;
-            let lo = _mm256_mul_pd(_mm256_loadu_pd(pa.add(o)), _mm256_loadu_pd(pb.add(o)));
-            let hi = _mm256_mul_pd(_mm256_loadu_pd(pa.add(o + 4)), _mm256_loadu_pd(pb.add(o + 4)));
-            add_pair(acc, Pair(lo, hi))
+            let lo = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(o)), _mm256_loadu_pd(pb.add(o)), acc.0);
+            let hi = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(o + 4)), _mm256_loadu_pd(pb.add(o + 4)), acc.1);
+            Pair(lo, hi)
         });
         let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
         tree256(s.0, s.1)
     }
 
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
         // SAFETY: this function has AVX2
@@ -218,14 +226,14 @@ mod x86 {
         let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
-            let half = |o: usize| {
+            let half = |o: usize, acc: __m256d| {
                 let nk = _mm256_loadu_pd(pm.add(o));
-                let nk = _mm256_add_pd(nk, _mm256_sub_pd(vv, _mm256_mul_pd(_mm256_loadu_pd(pd.add(o)), nk)));
+                let nk = _mm256_fnmadd_pd(_mm256_loadu_pd(pd.add(o)), nk, _mm256_add_pd(nk, vv));
                 _mm256_storeu_pd(pm.add(o), nk);
-                _mm256_mul_pd(_mm256_loadu_pd(pc.add(o)), nk)
+                _mm256_fmadd_pd(_mm256_loadu_pd(pc.add(o)), nk, acc)
             };
             let o = j * LANES;
-            add_pair(acc, Pair(half(o), half(o + 4)))
+            Pair(half(o, acc.0), half(o + 4, acc.1))
         });
         // SAFETY: as above
         unsafe {
@@ -387,7 +395,7 @@ pub fn run<F: AtWidth>(simd: Simd, work: F) -> F::Out {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn run_avx2<F: AtWidth>(work: F) -> F::Out {
     work.at(Avx2(()))
 }
