@@ -59,6 +59,14 @@ pub const SOE_STEP_LN: f64 = 0.40;
 /// Lowest trapezoid node at `SOE_LOW_CUT / horizon` (below it `e^{-j x} ~ 1 - j x`, error
 /// ~ SOE_LOW_CUT^{3+a}).
 pub const SOE_LOW_CUT: f64 = 1e-3;
+/// Gauss compression of the slowest far-history modes (`stepper/soe.rs`,
+/// `compress_slow_modes`): the trapezoid modes with rates below `SOE_GAUSS_CUT / horizon`
+/// (`j x <= 2` over the whole horizon) ...
+pub const SOE_GAUSS_CUT: f64 = 2.0;
+/// ... are replaced by this many Gauss modes (error bound ~2 (C^2/16)^n / (2n)! = 1.7e-12 of
+/// their weight for C = 2, n = 6; measured <= 5.6e-15 of the whole sum, horizons 2e4..1e12:
+/// 71 -> 56 modes at 1e9 steps, 7 vectors of LANES instead of 9).
+pub const SOE_GAUSS_NODES: usize = 6;
 /// Highest node at `SOE_HIGH_EXPONENT / (L + 1)`: the neglected part is ~ e^{-34} = 2e-15.
 pub const SOE_HIGH_EXPONENT: f64 = 34.0;
 /// Grid snapping: a communication point closer than this fraction of the internal step to a

@@ -13,9 +13,11 @@
 //! `omega_j ~ sum_k c_k r_k^j`, `r_k = e^{-x_k}`, `c_k < 0`; the part of the rule below the
 //! last node (x < x_M, where `e^{-j x} ~ 1 - j x` for every j up to the horizon) is summed as
 //! a geometric series and folded into one extra mode. Far history then is a set of scalar
-//! recursions `N_k <- N_k + (v - d_k N_k)`, `d_k = -expm1(-x_k)` (numerics.md).
+//! recursions `N_k <- (N_k + v) - d_k N_k` (a fused multiply-add), `d_k = -expm1(-x_k)`:
+//! the form with `r_k = 1 - d_k` would round away the slowest modes' decay.
 
-use crate::tolerances::{SOE_HIGH_EXPONENT, SOE_LOW_CUT, SOE_STEP_LN};
+use crate::tolerances::{SOE_GAUSS_CUT, SOE_GAUSS_NODES, SOE_HIGH_EXPONENT, SOE_LOW_CUT, SOE_STEP_LN};
+use nalgebra::{DMatrix, SymmetricEigen};
 use std::f64::consts::PI;
 
 /// One decaying mode of the far-history kernel.
@@ -40,8 +42,68 @@ fn q_factor(order: usize, zeta: f64) -> f64 {
 }
 
 /// Modes approximating omega_j for `recent < j <= horizon` (relative accuracy ~1e-9 with the
-/// tolerances of `tolerances.rs`).
+/// tolerances of `tolerances.rs`): the trapezoid rule's modes ([`trapezoid_modes`]) with the
+/// slowest ones compressed ([`compress_slow_modes`]).
 pub fn far_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode> {
+    compress_slow_modes(trapezoid_modes(a, order, recent, horizon), horizon.max(recent as f64 + 2.0))
+}
+
+/// The modes with rates below `SOE_GAUSS_CUT / horizon` replaced by the `SOE_GAUSS_NODES`-point
+/// Gauss rule of the discrete measure they form.
+///
+/// Over the whole horizon (`j <= horizon`) such a mode sees `e^{-j x}` only for
+/// `j x <= SOE_GAUSS_CUT`, where `e^{-t}` is a polynomial of low degree to ~1e-12; the
+/// n-point Gauss rule of the measure `sum_m |c_m| delta(x - x_m)` sums every polynomial of
+/// degree `2n - 1` exactly, so it reproduces their sum `sum_m c_m e^{-j x_m}` to
+/// `~2 (C^2/16)^n / (2n)!` of their total weight (C = `SOE_GAUSS_CUT`; 1.7e-12 for C = 2,
+/// n = 6; measured: the rounding of the sum) at every lag up to the horizon, with n modes instead of the ~17 that the trapezoid
+/// rule spends on the three decades below `1/horizon` (numerics.md: Gauss compression of the
+/// slowest cluster). All `c_m` have one sign, so the measure is positive and its Gauss nodes
+/// lie inside the cluster (positive rates, coefficients of the same sign). The rule comes
+/// from the Lanczos recurrence of the measure (Golub–Welsch: the nodes are the eigenvalues
+/// of its Jacobi matrix, the weights the squared first components of the eigenvectors).
+pub fn compress_slow_modes(modes: Vec<Mode>, horizon: f64) -> Vec<Mode> {
+    let n = SOE_GAUSS_NODES;
+    let scale = SOE_GAUSS_CUT / horizon;
+    let (slow, mut kept): (Vec<Mode>, Vec<Mode>) = modes.into_iter().partition(|m| m.x <= scale);
+    let sign = slow.first().map_or(0.0, |m| m.c.signum());
+    let one_sign = slow.iter().all(|m| m.c.signum() == sign && m.c != 0.0);
+    if slow.len() <= n || !one_sign {
+        kept.extend(slow);
+        return kept;
+    }
+    // Lanczos on diag(z), z = x / scale in (0, 1], from q0 ~ sqrt(|c|), fully reorthogonalized
+    let z: Vec<f64> = slow.iter().map(|m| m.x / scale).collect();
+    let mu0: f64 = slow.iter().map(|m| m.c.abs()).sum();
+    let mut q: Vec<Vec<f64>> = vec![slow.iter().map(|m| (m.c.abs() / mu0).sqrt()).collect()];
+    let (mut alpha, mut beta) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let mut w: Vec<f64> = z.iter().zip(&q[k]).map(|(zi, qi)| zi * qi).collect();
+        alpha.push(w.iter().zip(&q[k]).map(|(a, b)| a * b).sum::<f64>());
+        for _ in 0..2 {
+            for qj in &q {
+                let p: f64 = w.iter().zip(qj).map(|(a, b)| a * b).sum();
+                w.iter_mut().zip(qj).for_each(|(a, b)| *a -= p * b);
+            }
+        }
+        if k + 1 < n {
+            let b = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+            beta.push(b);
+            q.push(w.iter().map(|v| v / b).collect());
+        }
+    }
+    let jacobi = DMatrix::from_fn(n, n, |i, j| if i == j { alpha[i] } else if i + 1 == j { beta[i] } else if j + 1 == i { beta[j] } else { 0.0 });
+    let eig = SymmetricEigen::new(jacobi);
+    for i in 0..n {
+        let v0 = eig.eigenvectors[(0, i)];
+        kept.push(Mode { x: eig.eigenvalues[i] * scale, c: sign * mu0 * v0 * v0 });
+    }
+    kept
+}
+
+/// The trapezoid rule's modes for `recent < j <= horizon` (module doc), fastest first, and
+/// the one mode that stands for the nodes below the last.
+pub fn trapezoid_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode> {
     let g0 = -(PI * a).sin() / PI;
     let g = |x: f64| g0 * x.exp_m1().powf(a) * q_factor(order, x.exp()).powf(a);
     let eta = SOE_STEP_LN;
@@ -87,6 +149,43 @@ mod tests {
         }
         worst
     }
+    /// The Gauss compression against the trapezoid modes it replaces, at lags up to the
+    /// horizon (the exact weights are out of reach there; the trapezoid rule's own error is
+    /// the test below).
+    #[test]
+    fn gauss_compression_keeps_the_trapezoid_sum_up_to_the_horizon() {
+        for &horizon in &[2e4, 1e6, 1e9, 1e12] {
+            for &(a, p) in &[(0.075, 4), (0.15, 4), (0.5, 4), (0.65, 4), (0.85, 3), (0.95, 2)] {
+                let full = trapezoid_modes(a, p, RECENT, horizon);
+                let comp = far_modes(a, p, RECENT, horizon);
+                assert!(comp.len() + 8 <= full.len(), "horizon {horizon}: {} -> {} modes", full.len(), comp.len());
+                assert!(comp.iter().all(|m| m.x > 0.0 && m.c < 0.0));
+                let sum = |ms: &[Mode], j: f64| ms.iter().map(|m| m.c * (-j * m.x).exp()).sum::<f64>();
+                let mut worst: f64 = 0.0;
+                let mut j = RECENT as f64 + 1.0;
+                while j <= horizon {
+                    let (f, c) = (sum(&full, j), sum(&comp, j));
+                    worst = worst.max(((c - f) / f).abs());
+                    j *= 1.01;
+                }
+                eprintln!("horizon {horizon:e} a={a} p={p}: modes {} -> {}, max rel change {worst:e}", full.len(), comp.len());
+                // measured today: <= 5.6e-15 (the rounding of the sums; horizon 1e12)
+                assert!(worst < 2e-14, "horizon {horizon}, a={a}: {worst:e}");
+            }
+        }
+    }
+
+    /// With a horizon of 1e6 steps the exact weights are known over all of it, so this sees
+    /// the compressed modes where they matter most.
+    #[test]
+    fn soe_matches_recursive_weights_over_the_whole_horizon() {
+        for &(a, p, today) in &[(0.15, 4, 6.8e-10), (0.5, 4, 1.7e-9), (0.9, 2, 4.8e-9)] {
+            let e = check(a, p, RECENT, 1e6, 1_000_000);
+            eprintln!("a={a} p={p}: modes {} max rel err {e:e}", far_modes(a, p, RECENT, 1e6).len());
+            assert!(e < 3.0 * today, "a={a} p={p}: {e:e}");
+        }
+    }
+
     #[test]
     fn soe_matches_recursive_weights() {
         // (a, BDF order, measured today): asserted at 3x
