@@ -37,7 +37,7 @@
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::kink_tables::{self, Higher, Jumps, KinkKind, KinkTables, KINK_TABLE_LEN, PARTS};
-use super::lanes::{detect_simd, full_sum, run, AtWidth, Simd, Width, LANES};
+use super::lanes::{detect_simd, full_sum, run, Aligned, AtWidth, Simd, Width, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
 use super::weights::WeightRecursion;
@@ -241,9 +241,9 @@ struct ElementKernel {
     /// index n-1), dimensionless
     corr: Vec<[f64; 2]>,
     /// far-history coefficients `c_k e^{-(L+1) x_k}`
-    far_c: Vec<f64>,
+    far_c: Aligned,
     /// `d_k = -expm1(-x_k)`
-    far_d: Vec<f64>,
+    far_d: Aligned,
     /// vector width of the CPU (same arithmetic at every width)
     simd: Simd,
 }
@@ -255,13 +255,10 @@ impl ElementKernel {
         rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
         let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
         let modes = far_modes(a, order, RECENT, horizon);
-        let mut far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
-        let mut far_d: Vec<f64> = modes.iter().map(|m| -(-m.x).exp_m1()).collect();
-        // pad to whole vector lanes with inert modes (N = v each step, weight 0)
-        while !far_c.len().is_multiple_of(LANES) {
-            far_c.push(0.0);
-            far_d.push(1.0);
-        }
+        let far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
+        let far_d: Vec<f64> = modes.iter().map(|m| -(-m.x).exp_m1()).collect();
+        // padded to whole vector lanes with inert modes (N = v each step, weight 0)
+        let (far_c, far_d) = (Aligned::padded(&far_c, 0.0), Aligned::padded(&far_d, 1.0));
         let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
         let g = gamma(2.0 - a);
         let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a) / g).collect();
@@ -376,7 +373,7 @@ pub(super) struct ElementMemory {
     ring: Vec<f64>,
     head: usize,
     /// far-history sums `N_k`
-    modes: Vec<f64>,
+    modes: Aligned,
     /// `sum_k far_c[k] N_k` for the next level
     far: f64,
     /// Memory::Full: every value v_1..v_n, and the weights extended as needed
@@ -388,7 +385,7 @@ pub(super) struct ElementMemory {
 
 impl ElementMemory {
     fn new(nmodes: usize) -> Self {
-        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: vec![0.0; nmodes], far: 0.0, all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
+        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: Aligned::padded(&vec![0.0; nmodes], 0.0), far: 0.0, all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
     }
 
     /// `sum_{j>=1} omega_j v_{n-j}` for the level n = (committed levels) + 1.
@@ -1304,7 +1301,7 @@ impl Isolator {
     }
     /// Number of far-history modes per element (without the padding to whole vector lanes).
     pub fn modes(&self) -> [usize; 2] {
-        let n = |k: &ElementKernel| k.far_c.iter().zip(&k.far_d).filter(|(c, d)| !(**c == 0.0 && **d == 1.0)).count();
+        let n = |k: &ElementKernel| k.far_c.iter().zip(k.far_d.iter()).filter(|(c, d)| !(**c == 0.0 && **d == 1.0)).count();
         [n(&self.kernel.el[0]), n(&self.kernel.el[1])]
     }
     /// The history a sequence `dv` of changes of `v` at levels 1..=dv.len() (the same for both
@@ -1350,7 +1347,7 @@ impl Isolator {
                     m.ring[i] += add;
                     m.ring[i + RECENT] += add;
                 }
-                for (a, b) in m.modes.iter_mut().zip(&dm.modes) {
+                for (a, b) in m.modes.iter_mut().zip(dm.modes.iter()) {
                     *a += s * b;
                 }
                 m.far += s * dm.far;
@@ -1688,14 +1685,14 @@ impl Isolator {
             .st
             .mem
             .iter()
-            .map(|m| 8 * (m.ring.capacity() + m.modes.capacity() + m.all.capacity() + m.all_w.capacity()))
+            .map(|m| 8 * (m.ring.capacity() + m.all.capacity() + m.all_w.capacity()) + m.modes.capacity_bytes())
             .sum();
         // tables shared with other instances count once per instance here (an upper bound)
         let ker: usize = self
             .kernel
             .el
             .iter()
-            .map(|k| std::mem::size_of::<ElementKernel>() + 8 * (k.w.capacity() + 2 * k.corr.capacity() + k.far_c.capacity() + k.far_d.capacity()))
+            .map(|k| std::mem::size_of::<ElementKernel>() + 8 * (k.w.capacity() + 2 * k.corr.capacity()) + k.far_c.capacity_bytes() + k.far_d.capacity_bytes())
             .sum();
         std::mem::size_of::<Self>() + std::mem::size_of::<Kernel>() + mem + ker
     }

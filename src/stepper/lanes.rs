@@ -21,6 +21,64 @@
 
 /// Lanes of the partial sums below: fixed, so results are the same bits on every run.
 pub const LANES: usize = 8;
+
+/// LANES values on a cache-line boundary (64 bytes), so the vector store of a chunk never
+/// spans two lines. `Vec<f64>` is only 16-byte aligned: with the modes at an unlucky address
+/// every 512-bit store of the far-history recursion was split, and one internal step took
+/// 74 instead of 52 ns (`examples/step_cost 5000000 10`, the same code at another address).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[repr(C, align(64))]
+struct Chunk([f64; LANES]);
+const _: () = assert!(std::mem::size_of::<Chunk>() == LANES * 8);
+
+/// A slice of f64 in whole, cache-line aligned chunks of LANES (the mode tables and sums of
+/// the hot loops); serialized as the plain list of its values.
+#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
+pub struct Aligned(Vec<Chunk>);
+
+impl Aligned {
+    /// `values`, padded with `pad` to whole chunks.
+    pub fn padded(values: &[f64], pad: f64) -> Aligned {
+        Aligned(values.chunks(LANES).map(|c| Chunk(std::array::from_fn(|l| c.get(l).copied().unwrap_or(pad)))).collect())
+    }
+    /// Bytes of its allocation.
+    pub fn capacity_bytes(&self) -> usize {
+        self.0.capacity() * std::mem::size_of::<Chunk>()
+    }
+}
+
+impl std::ops::Deref for Aligned {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        // SAFETY: Chunk is repr(C) around [f64; LANES] with no padding (asserted above), so the
+        // chunks are len * LANES contiguous, initialized f64 in one allocation
+        unsafe { std::slice::from_raw_parts(self.0.as_ptr().cast::<f64>(), self.0.len() * LANES) }
+    }
+}
+
+impl std::ops::DerefMut for Aligned {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        // SAFETY: as in `deref`, with the unique borrow of the vector
+        unsafe { std::slice::from_raw_parts_mut(self.0.as_mut_ptr().cast::<f64>(), self.0.len() * LANES) }
+    }
+}
+
+impl TryFrom<Vec<f64>> for Aligned {
+    type Error = String;
+    fn try_from(v: Vec<f64>) -> Result<Aligned, String> {
+        if !v.len().is_multiple_of(LANES) {
+            return Err(format!("{} values: a whole number of chunks of {LANES} expected", v.len()));
+        }
+        Ok(Aligned::padded(&v, 0.0))
+    }
+}
+
+impl From<Aligned> for Vec<f64> {
+    fn from(a: Aligned) -> Vec<f64> {
+        a.to_vec()
+    }
+}
 /// Independent accumulators (see the module doc).
 const CHAINS: usize = 4;
 
