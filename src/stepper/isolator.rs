@@ -488,7 +488,7 @@ struct Level {
 
 /// The coefficients of a level once the start-up is over (level > CORRECTION_LEN, no kink
 /// correction active): then `W_i`, `A` and the factor of the mass equation no longer depend
-/// on the level, so [`Isolator::solve_late`] is [`Isolator::solve_level`] with them computed
+/// on the level, so [`Isolator::solve_late_at`] is [`Isolator::solve_level`] with them computed
 /// once per grid (`set_grid`) instead of per step. Derived from parameters and grid, never
 /// serialized.
 #[derive(Clone, Copy, Debug, Default)]
@@ -525,52 +525,21 @@ impl LateLevel {
     }
 }
 
-/// [`Isolator::advance_late`]'s loop, run at the CPU's vector width (`lanes::run`: compiled
-/// for it, with the dot products and mode updates inlined).
-struct LateRun<'a, F> {
+/// [`Isolator::advance`] at the CPU's vector width (`lanes::run`): the whole step, from its
+/// checks to the pending level, is compiled for the width, so the dot products and mode
+/// updates of its levels inline into it and the scalar code gets the width's instructions
+/// too (one dispatch per call instead of one per sum).
+struct Advance<'a> {
     iso: &'a mut Isolator,
-    last: u64,
-    xin: &'a F,
+    t_end: f64,
+    input: &'a Input,
 }
 
-impl<F: Fn(f64) -> [f64; 2]> AtWidth for LateRun<'_, F> {
-    type Out = ();
+impl AtWidth for Advance<'_> {
+    type Out = Result<(), Error>;
     #[inline(always)]
-    fn at<W: Width>(self, w: W) {
-        self.iso.advance_late_at(w, self.last, self.xin)
-    }
-}
-
-/// The pushes of a late level's `v` into both elements' compressed memories
-/// (`ElementMemory::push_late_at`), at the CPU's vector width.
-struct LatePush<'a> {
-    mem: &'a mut [ElementMemory; 2],
-    el: &'a [Arc<ElementKernel>; 2],
-    v: [f64; 2],
-}
-
-impl AtWidth for LatePush<'_> {
-    type Out = ();
-    #[inline(always)]
-    fn at<W: Width>(self, w: W) {
-        let [m0, m1] = self.mem;
-        m0.push_late_at(&self.el[0], self.v[0], w);
-        m1.push_late_at(&self.el[1], self.v[1], w);
-    }
-}
-
-/// Both elements' history sums of the next level with the compressed memory
-/// (`ElementMemory::history_at`), at the CPU's vector width.
-struct LateHistory<'a> {
-    mem: &'a [ElementMemory; 2],
-    el: &'a [Arc<ElementKernel>; 2],
-}
-
-impl AtWidth for LateHistory<'_> {
-    type Out = [f64; 2];
-    #[inline(always)]
-    fn at<W: Width>(self, w: W) -> [f64; 2] {
-        [self.mem[0].history_at(&self.el[0], w), self.mem[1].history_at(&self.el[1], w)]
+    fn at<W: Width>(self, w: W) -> Result<(), Error> {
+        self.iso.advance_at(w, self.t_end, self.input)
     }
 }
 
@@ -1698,11 +1667,11 @@ impl Isolator {
     }
 
     /// Solves grid level n+1 with the inputs `x` at its time (does not change the state).
-    #[inline]
-    fn solve(&self, x: [f64; 2]) -> Level {
+    #[inline(always)]
+    fn solve_at<W: Width>(&self, w: W, x: [f64; 2]) -> Level {
         let st = &self.st;
         if st.n >= CORRECTION_LEN as u64 && st.n >= st.kinks_until {
-            return self.solve_late(x);
+            return self.solve_late_at(w, x);
         }
         let memory = st.settings.memory;
         let ctx = LevelContext {
@@ -1993,12 +1962,15 @@ impl Isolator {
         }
     }
 
-    fn commit(&mut self, l: Level) {
+    #[inline(always)]
+    fn commit_at<W: Width>(&mut self, w: W, l: Level) {
         let level = self.st.n + 1;
         if self.is_late() {
-            // what `advance_late` does for one level
+            // what `advance_late_at` does for one level
             let el = &self.kernel.el;
-            run(el[0].simd, LatePush { mem: &mut self.st.mem, el, v: l.v });
+            let [m0, m1] = &mut self.st.mem;
+            m0.push_late_at(&el[0], l.v[0], w);
+            m1.push_late_at(&el[1], l.v[1], w);
             let st = &mut self.st;
             st.y = [l.y, st.y[0]];
             st.f = [l.out.f1 + l.out.f2, st.f[0]];
@@ -2478,14 +2450,9 @@ impl Isolator {
     }
 
     /// Solves and commits the late levels `n+1 ..= last` with the inputs `xin(t)` at their
-    /// times: [`Isolator::solve_late`] and [`Isolator::commit`] with what a late level does not
-    /// need left out (no starting values, no kink table ends there: every kink is older than
-    /// CORRECTION_LEN levels), the two-step state in registers.
-    fn advance_late<F: Fn(f64) -> [f64; 2]>(&mut self, last: u64, xin: &F) {
-        run(self.kernel.el[0].simd, LateRun { iso: self, last, xin });
-    }
-
-    /// [`Isolator::advance_late`] at the vector width `w` (compiled for it: `LateRun`).
+    /// times: [`Isolator::solve_late_at`] and [`Isolator::commit_at`] with what a late level does
+    /// not need left out (no starting values, no kink table ends there: every kink is older
+    /// than CORRECTION_LEN levels), the two-step state in registers.
     #[inline(always)]
     fn advance_late_at<W: Width>(&mut self, w: W, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
         debug_assert!(self.is_late());
@@ -2517,13 +2484,13 @@ impl Isolator {
 
     /// [`Isolator::solve_level`] for the next level when it is late (see [`LateLevel`]):
     /// the same equations with the level's constant coefficients.
-    #[inline]
-    fn solve_late(&self, x: [f64; 2]) -> Level {
+    #[inline(always)]
+    fn solve_late_at<W: Width>(&self, w: W, x: [f64; 2]) -> Level {
         let st = &self.st;
         let c = &self.late;
         let el = &self.kernel.el;
         let history = match st.settings.memory {
-            Memory::Compressed => run(el[0].simd, LateHistory { mem: &st.mem, el }),
+            Memory::Compressed => [st.mem[0].history_at(&el[0], w), st.mem[1].history_at(&el[1], w)],
             Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full)),
         };
         let known = [st.ch[0] * history[0], st.ch[1] * history[1]];
@@ -2562,9 +2529,16 @@ impl Isolator {
     }
 
     /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`] (inlined into both, so
-    /// neither pays for a call and a `Result` passed through memory).
+    /// neither pays for a call and a `Result` passed through memory), at the CPU's vector
+    /// width ([`Advance`]).
     #[inline(always)]
     fn advance(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
+        run(self.kernel.el[0].simd, Advance { iso: self, t_end, input })
+    }
+
+    /// [`Isolator::advance`] compiled for the vector width `w`.
+    #[inline(always)]
+    fn advance_at<W: Width>(&mut self, w: W, t_end: f64, input: &Input) -> Result<(), Error> {
         let t_start = self.st.t;
         let dt = t_end - t_start;
         if !(dt.is_finite() && dt > 0.0) {
@@ -2637,7 +2611,7 @@ impl Isolator {
             if self.st.interval.is_some() {
                 self.apply_interval(input.x, p.x, g);
             }
-            self.commit(lvl);
+            self.commit_at(w, lvl);
         }
         self.st.interval = None;
         self.resp_kind = RespKind::None;
@@ -2659,22 +2633,22 @@ impl Isolator {
         while self.st.n < last_commit {
             if self.is_late() {
                 // the run of late levels: solve and commit without the start-up, kink and
-                // memory-mode branches (`advance_late`)
-                self.advance_late(last_commit, &xin);
+                // memory-mode branches (`advance_late_at`)
+                self.advance_late_at(w, last_commit, &xin);
                 break;
             }
-            let lvl = self.solve(xin(self.grid_time(self.st.n + 1)));
-            self.commit(lvl);
+            let lvl = self.solve_at(w, xin(self.grid_time(self.st.n + 1)));
+            self.commit_at(w, lvl);
         }
         self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
-            let lvl = self.solve(xin(self.grid_time(n_end)));
+            let lvl = self.solve_at(w, xin(self.grid_time(n_end)));
             self.st.pending = Some(lvl);
             lvl.out
         } else if on_grid {
             self.st.outs[2]
         } else {
-            let prov = self.solve(xin(self.grid_time(self.st.n + 1)));
+            let prov = self.solve_at(w, xin(self.grid_time(self.st.n + 1)));
             let s = (t_end - self.grid_time(self.st.n)) / h;
             self.st.between = Some((prov, s));
             self.dense_output(prov.out, s)

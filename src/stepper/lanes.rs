@@ -33,9 +33,19 @@ const _: () = assert!(std::mem::size_of::<Chunk>() == LANES * 8);
 
 /// A slice of f64 in whole, cache-line aligned chunks of LANES (the mode tables and sums of
 /// the hot loops); serialized as the plain list of its values.
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
 pub struct Aligned(Vec<Chunk>);
+
+impl Clone for Aligned {
+    fn clone(&self) -> Aligned {
+        Aligned(self.0.clone())
+    }
+    /// Into the allocation it has (a rollback copies states without allocating).
+    fn clone_from(&mut self, src: &Aligned) {
+        self.0.clone_from(&src.0);
+    }
+}
 
 impl Aligned {
     /// `values`, padded with `pad` to whole chunks.
