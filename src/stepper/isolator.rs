@@ -514,11 +514,14 @@ impl LateLevel {
     /// two-step state `y`, `f`, `u0` and the mass `m`.
     #[inline(always)]
     fn solve(&self, x: [f64; 2], known: [f64; 2], y: [f64; 2], f: [f64; 2], u0: [f64; 2], m: f64) -> (f64, [f64; 2], [f64; 2]) {
+        // the history sums `known` arrive last (they wait for the newest v): they enter last,
+        // two adds, a multiply and a subtraction before y_n
         let mut offset = 0.0;
         for i in 0..2 {
-            offset += -self.k[i] * x[i] - self.w_unknown[i] * (x[i] + u0[i]) + known[i];
+            offset += -self.k[i] * x[i] - self.w_unknown[i] * (x[i] + u0[i]);
         }
-        let yn = (m * (2.0 * y[0] - y[1]) - self.h2 * (offset + 10.0 * f[0] + f[1])) * self.inv_den;
+        let base = m * (2.0 * y[0] - y[1]) - self.h2 * (offset + 10.0 * f[0] + f[1]);
+        let yn = (base - self.h2 * (known[0] + known[1])) * self.inv_den;
         let v = [yn - x[0] - u0[0], yn - x[1] - u0[1]];
         let force = [self.k[0] * (yn - x[0]) + self.w_unknown[0] * v[0] + known[0], self.k[1] * (yn - x[1]) + self.w_unknown[1] * v[1] + known[1]];
         (yn, v, force)
@@ -1695,6 +1698,8 @@ impl Isolator {
     /// The slope jumps of the master's sample `sample` at the node `t_b` of level `n` against
     /// the input model of the step that led there, and which of them are kinks (see
     /// [`Isolator::detect_kink`]); `None` off the grid, at t0 or without a step before.
+    // inlined into the step compiled for the vector width (`advance_at`)
+    #[inline(always)]
     fn slope_jumps(&self, t_b: f64, sample: &Input, n: u64) -> Option<SlopeJumps> {
         let (t_a, prev) = self.st.last_input.as_ref()?;
         let t_a = *t_a;
@@ -1741,6 +1746,8 @@ impl Isolator {
     /// node against the master's slope, `found` by `slope_jumps`), for the inputs without a
     /// kink there and not declared linear over the step (`SlopeJumps::ramp`); zero when the
     /// last step was not an interval of several levels.
+    // inlined into the step compiled for the vector width (`advance_at`)
+    #[inline(always)]
     fn end_slope_mismatch(&self, found: &Option<SlopeJumps>) -> [f64; 2] {
         if self.st.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
@@ -1796,8 +1803,10 @@ impl Isolator {
     /// every point) has a jump of `x'' H` at every node, `omega H` of the slope for a sine:
     /// a kink there is a jump of at least KINK_SLOPE_FRACTION of the slope and KINK_OUTLIER
     /// times the jump at the node before.
-    fn detect_kink(&mut self, found: Option<SlopeJumps>, ddx: [f64; 2]) {
-        let Some(SlopeJumps { jumps, kink: slope, any, model, .. }) = found else { return };
+    // inlined into the step compiled for the vector width (`advance_at`)
+    #[inline(always)]
+    fn detect_kink(&mut self, found: &Option<SlopeJumps>, ddx: [f64; 2]) {
+        let Some(SlopeJumps { jumps, kink: slope, any, model, .. }) = *found else { return };
         self.st.prev_jump = Some(jumps);
         if any {
             let level = self.st.n;
@@ -1946,6 +1955,8 @@ impl Isolator {
 
     /// The same level solved with other inputs `x`: the level is affine in x
     /// (`dy = sum_i dy/dx_i dx_i`, `dF_i = (k_i + alpha_i)(dy - dx_i)`), so no history sums.
+    // inlined into the step compiled for the vector width (`advance_at`)
+    #[inline(always)]
     fn resolve(&self, l: &Level, x: [f64; 2]) -> Level {
         let d = [x[0] - l.x[0], x[1] - l.x[1]];
         let dy = l.dydx[0] * d[0] + l.dydx[1] * d[1];
@@ -2156,6 +2167,7 @@ impl Isolator {
     /// response when the interval holds several levels, else the level's own affine
     /// dependence on its inputs. Inlined: where only the outputs are used (fmi2GetReal after
     /// a step, `outputs_with_raw`) the rest of the level is not computed.
+    // inlined into the step compiled for the vector width (`advance_at`)
     #[inline(always)]
     fn pending_with(&self, p: &Level, x: [f64; 2], g: [f64; 2]) -> Level {
         match (&self.st.interval, self.resp()) {
@@ -2616,7 +2628,7 @@ impl Isolator {
         self.st.interval = None;
         self.resp_kind = RespKind::None;
         self.close_jumps(&found);
-        self.detect_kink(found, input.ddx);
+        self.detect_kink(&found, input.ddx);
         if first {
             self.st.open_jumps = OpenJumps::Start;
         }

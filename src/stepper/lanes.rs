@@ -204,12 +204,23 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     #[inline]
     pub unsafe fn dot_avx512(a: &[f64], b: &[f64]) -> f64 {
+        // SAFETY: this function has AVX-512F
+        unsafe { dot_avx512_inline(a, b) }
+    }
+
+    /// The body of [`dot_avx512`], for `super::Avx512` within `super::run` (see
+    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX-512F).
+    #[inline(always)]
+    pub unsafe fn dot_avx512_inline(a: &[f64], b: &[f64]) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
+        // SAFETY: the CPU has AVX-512F (the caller's contract)
+        let z = unsafe { _mm512_setzero_pd() };
         // SAFETY: see the module doc
-        let (a0, a1, a2, a3) = chains!(a.len() / LANES, _mm512_setzero_pd(), |acc, j| unsafe {
+        let (a0, a1, a2, a3) = chains!(a.len() / LANES, z, |acc, j| unsafe {
             _mm512_fmadd_pd(_mm512_loadu_pd(pa.add(j * LANES)), _mm512_loadu_pd(pb.add(j * LANES)), acc)
         });
-        tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)))
+        // SAFETY: as above
+        unsafe { tree512(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3))) }
     }
 
     #[target_feature(enable = "avx512f")]
@@ -259,8 +270,17 @@ mod x86 {
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub unsafe fn dot_avx2(a: &[f64], b: &[f64]) -> f64 {
+        // SAFETY: this function has AVX2 and FMA
+        unsafe { dot_avx2_inline(a, b) }
+    }
+
+    /// The body of [`dot_avx2`], for `super::Avx2` within `super::run` (see
+    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX2 and FMA).
+    #[inline(always)]
+    pub unsafe fn dot_avx2_inline(a: &[f64], b: &[f64]) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
-        let z = Pair(_mm256_setzero_pd(), _mm256_setzero_pd());
+        // SAFETY: the CPU has AVX2 (the caller's contract)
+        let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(a.len() / LANES, z, |acc, j| unsafe {
             let o = j * LANES;
@@ -268,8 +288,11 @@ mod x86 {
             let hi = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(o + 4)), _mm256_loadu_pd(pb.add(o + 4)), acc.1);
             Pair(lo, hi)
         });
-        let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
-        tree256(s.0, s.1)
+        // SAFETY: as above
+        unsafe {
+            let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+            tree256(s.0, s.1)
+        }
     }
 
     #[target_feature(enable = "avx2,fma")]
@@ -294,14 +317,19 @@ mod x86 {
         let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(modes.len() / LANES, z, |acc, j| unsafe {
-            let half = |o: usize, acc: __m256d| {
-                let nk = _mm256_loadu_pd(pm.add(o));
-                let nk = _mm256_fnmadd_pd(_mm256_loadu_pd(pd.add(o)), nk, _mm256_add_pd(nk, vv));
-                _mm256_storeu_pd(pm.add(o), nk);
-                _mm256_fmadd_pd(_mm256_loadu_pd(pc.add(o)), nk, acc)
-            };
+            // a macro, not a closure: a closure is compiled without the enclosing function's
+            // target features, so its intrinsics were calls (~900 instructions per step)
+            macro_rules! half {
+                ($o:expr, $acc:expr) => {{
+                    let o = $o;
+                    let nk = _mm256_loadu_pd(pm.add(o));
+                    let nk = _mm256_fnmadd_pd(_mm256_loadu_pd(pd.add(o)), nk, _mm256_add_pd(nk, vv));
+                    _mm256_storeu_pd(pm.add(o), nk);
+                    _mm256_fmadd_pd(_mm256_loadu_pd(pc.add(o)), nk, $acc)
+                }};
+            }
             let o = j * LANES;
-            Pair(half(o, acc.0), half(o + 4, acc.1))
+            Pair(half!(o, acc.0), half!(o + 4, acc.1))
         });
         // SAFETY: as above
         unsafe {
@@ -408,7 +436,7 @@ impl Width for Avx2 {
     fn dot(self, a: &[f64], b: &[f64]) -> f64 {
         check_dot(a, b);
         // SAFETY: an Avx2 value exists only on a CPU with AVX2 (`run`); lengths checked above
-        unsafe { x86::dot_avx2(a, b) }
+        unsafe { x86::dot_avx2_inline(a, b) }
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
@@ -429,7 +457,7 @@ impl Width for Avx512 {
     fn dot(self, a: &[f64], b: &[f64]) -> f64 {
         check_dot(a, b);
         // SAFETY: an Avx512 value exists only on a CPU with AVX-512F (`run`); lengths checked above
-        unsafe { x86::dot_avx512(a, b) }
+        unsafe { x86::dot_avx512_inline(a, b) }
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> f64 {
