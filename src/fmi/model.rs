@@ -686,10 +686,12 @@ impl Model {
         }
         let t_end = iso.time();
         self.samples = [Some((t, input.x)), self.samples[0]];
+        // the input continues along its Taylor polynomial (the master's derivatives or the
+        // extrapolation's) until it is set again: the value the stepper continued it to
+        // (`inputs_now`, so the outputs read before the next fmi2SetReal are the pending
+        // level's own, without a re-solve)
+        self.x = iso.inputs_now();
         for i in 0..2 {
-            // the input continues along its Taylor polynomial (the master's derivatives or
-            // the extrapolation's) until it is set again
-            self.x[i] = input.x[i] + input.dx[i] * h + input.ddx[i] * h * h / 2.0;
             self.dx[i] = input.dx[i] + input.ddx[i] * h;
             self.ddx[i] = input.ddx[i];
         }

@@ -37,7 +37,7 @@
 
 use super::interpolation::{lagrange, lagrange_derivatives, solve_small};
 use super::kink_tables::{self, Higher, Jumps, KinkKind, KinkTables, KINK_TABLE_LEN, PARTS};
-use super::lanes::{detect_simd, full_sum, run, Aligned, AtWidth, Simd, Width, LANES};
+use super::lanes::{detect_simd, full_sum, run, Aligned, AtWidth, Partial, Simd, Width, LANES};
 use super::soe::far_modes;
 use super::starting_weights::starting_weights;
 use super::weights::WeightRecursion;
@@ -374,8 +374,9 @@ pub(super) struct ElementMemory {
     head: usize,
     /// far-history sums `N_k`
     modes: Aligned,
-    /// `sum_k far_c[k] N_k` for the next level
-    far: f64,
+    /// `sum_k far_c[k] N_k` for the next level, as its LANES partial sums (`lanes::Partial`:
+    /// the dot product of the recent window adds them before its tree)
+    far: Partial,
     /// Memory::Full: every value v_1..v_n, and the weights extended as needed
     all: Vec<f64>,
     all_w: Vec<f64>,
@@ -385,7 +386,7 @@ pub(super) struct ElementMemory {
 
 impl ElementMemory {
     fn new(nmodes: usize) -> Self {
-        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: Aligned::padded(&vec![0.0; nmodes], 0.0), far: 0.0, all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
+        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: Aligned::padded(&vec![0.0; nmodes], 0.0), far: [0.0; LANES], all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
     }
 
     /// `sum_{j>=1} omega_j v_{n-j}` for the level n = (committed levels) + 1.
@@ -402,7 +403,7 @@ impl ElementMemory {
     #[inline(always)]
     fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
         // the newest value apart (RECENT's doc): the rest does not wait for it
-        k.w[1] * self.ring[self.head] + (w.dot(&k.w[2..], &self.ring[self.head + 1..self.head + RECENT]) + self.far)
+        k.w[1] * self.ring[self.head] + w.dot(&k.w[2..], &self.ring[self.head + 1..self.head + RECENT], &self.far)
     }
 
     /// The compressed memory's part of [`ElementMemory::push`] at the vector width `w`: the
@@ -1113,7 +1114,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
         }
     }
     for (i, m) in st.mem.iter_mut().enumerate() {
-        if !(finite(&m.ring) && finite(&m.modes) && m.far.is_finite() && finite(&m.v12) && finite(&m.all)) {
+        if !(finite(&m.ring) && finite(&m.modes) && finite(&m.far) && finite(&m.v12) && finite(&m.all)) {
             return Err(bad_state("state.mem", f64::NAN, "finite history values"));
         }
         if m.ring[..RECENT] != m.ring[RECENT..] {
@@ -1163,6 +1164,39 @@ fn masked(slope: [f64; 2], right: Higher, left: Higher) -> Higher {
 /// start time); capped at `GRID_SNAP_MAX h`, beyond which a point is genuinely between nodes.
 pub fn snap_tolerance(h: f64, t: f64) -> f64 {
     (GRID_SNAP * h + GRID_SNAP_TIME_REL * t.abs()).min(GRID_SNAP_MAX * h)
+}
+
+// The step's refusals, out of line (`#[cold]`): the checks of every step stay a few compares
+// and branches, the messages' formatting away from them.
+#[cold]
+#[inline(never)]
+fn bad_step_size(dt: f64) -> Error {
+    Error::Step { dt, reason: "the step size must be finite and > 0".into() }
+}
+
+#[cold]
+#[inline(never)]
+fn inputs_out_of_reach(dt: f64, input: &Input, lim: f64) -> Error {
+    for (name, v) in [
+        ("x1", input.x[0]),
+        ("x2", input.x[1]),
+        ("der(x1)", input.dx[0]),
+        ("der(x2)", input.dx[1]),
+        ("der(x1, 2)", input.ddx[0]),
+        ("der(x2, 2)", input.ddx[1]),
+    ] {
+        if let Err(e) = check_finite(name, v) {
+            return e;
+        }
+    }
+    Error::Step {
+        dt,
+        reason: format!(
+            "the inputs reach {:e} m over the step: at most {:e} m (beyond, the forces would overflow)",
+            input.x[0].abs().max(input.x[1].abs()) + dt * input.dx[0].abs().max(input.dx[1].abs()),
+            lim
+        ),
+    }
 }
 
 fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
@@ -1255,6 +1289,14 @@ impl Isolator {
         self.late.input_limit
     }
 
+    /// The inputs the last step continued to at the current time (its input model there): at
+    /// a grid node the pending level's, the values its outputs were solved with, so a master
+    /// that reads the outputs before setting new inputs gets them as they are; off the grid
+    /// the model's value at the time.
+    pub fn inputs_now(&self) -> [f64; 2] {
+        self.st.pending.as_ref().map_or(self.st.x_now, |p| p.x)
+    }
+
     /// Current time [s].
     pub fn time(&self) -> f64 {
         self.st.t
@@ -1322,7 +1364,9 @@ impl Isolator {
                 for (a, b) in m.modes.iter_mut().zip(dm.modes.iter()) {
                     *a += s * b;
                 }
-                m.far += s * dm.far;
+                for (a, b) in m.far.iter_mut().zip(&dm.far) {
+                    *a += s * b;
+                }
                 m.v12[0] += s * dm.v12[0];
                 m.v12[1] += s * dm.v12[1];
                 let off = d.probe_level as usize;
@@ -2239,7 +2283,7 @@ impl Isolator {
                 for (nk, d) in mem.modes.iter_mut().zip(&iv.dmodes[i]) {
                     *nk += comb(d);
                 }
-                mem.far += comb(&iv.dfar[i]);
+                mem.far[0] += comb(&iv.dfar[i]);
             }
         }
         for lv in 1..=2u64 {
@@ -2510,6 +2554,35 @@ impl Isolator {
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }
 
+    /// [`Isolator::advance`]'s refusal of a run past the design horizon (out of line).
+    #[cold]
+    #[inline(never)]
+    fn past_horizon(&self, dt: f64, t_end: f64, n_end: f64) -> Error {
+        let q = self.st.substeps as f64;
+        Error::Step {
+            dt,
+            reason: format!(
+                "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
+                self.st.settings.horizon_steps,
+                self.st.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
+                ((n_end + 1.0) / q).ceil(),
+                t_end - self.st.t0
+            ),
+        }
+    }
+
+    /// The first step's set-up: the grid (step `h`) and the start-up state from the first
+    /// sample (out of line: once per run).
+    #[cold]
+    #[inline(never)]
+    fn start_grid(&mut self, h: f64, input: &Input) {
+        self.set_grid(h);
+        self.st.start_shape = self.start_shape(input.dx);
+        self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
+        self.st.start_slope = input.dx;
+        self.st.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
+    }
+
     /// Time of grid level n.
     fn grid_time(&self, n: u64) -> f64 {
         self.st.t0 + n as f64 * self.st.h
@@ -2554,7 +2627,7 @@ impl Isolator {
         let t_start = self.st.t;
         let dt = t_end - t_start;
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::Step { dt, reason: "the step size must be finite and > 0".into() });
+            return Err(bad_step_size(dt));
         }
         let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
         let h = if first { self.first_grid_step(dt) } else { self.st.h };
@@ -2564,24 +2637,7 @@ impl Isolator {
         let span = dt + h;
         let reach = |i: usize| (input.x[i].abs() + span * (input.dx[i].abs() + 0.5 * span * input.ddx[i].abs())) <= lim;
         if !(reach(0) && reach(1)) {
-            for (name, v) in [
-                ("x1", input.x[0]),
-                ("x2", input.x[1]),
-                ("der(x1)", input.dx[0]),
-                ("der(x2)", input.dx[1]),
-                ("der(x1, 2)", input.ddx[0]),
-                ("der(x2, 2)", input.ddx[1]),
-            ] {
-                check_finite(name, v)?;
-            }
-            return Err(Error::Step {
-                dt,
-                reason: format!(
-                    "the inputs reach {:e} m over the step: at most {:e} m (beyond, the forces would overflow)",
-                    input.x[0].abs().max(input.x[1].abs()) + dt * input.dx[0].abs().max(input.dx[1].abs()),
-                    lim
-                ),
-            });
+            return Err(inputs_out_of_reach(dt, input, lim));
         }
         // every check before any change of the state: a rejected step leaves it as it was
         let tol = snap_tolerance(h, t_end);
@@ -2589,24 +2645,11 @@ impl Isolator {
         let n_end = (((t_end - self.st.t0 + tol) / h) as u64) as f64;
         let q = self.st.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
-            return Err(Error::Step {
-                dt,
-                reason: format!(
-                    "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
-                    self.st.settings.horizon_steps,
-                    self.st.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
-                    ((n_end + 1.0) / q).ceil(),
-                    t_end - self.st.t0
-                ),
-            });
+            return Err(self.past_horizon(dt, t_end, n_end));
         }
         let n_end = n_end as u64;
         if first {
-            self.set_grid(h);
-            self.st.start_shape = self.start_shape(input.dx);
-            self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
-            self.st.start_slope = input.dx;
-            self.st.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
+            self.start_grid(h, input);
         }
         let n_start = self.st.n + self.st.pending.is_some() as u64;
         // the master's slope now against the input model's at this node (n_start is the node's
@@ -2655,8 +2698,9 @@ impl Isolator {
         self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
             let lvl = self.solve_at(w, xin(self.grid_time(n_end)));
+            let out = lvl.out;
             self.st.pending = Some(lvl);
-            lvl.out
+            out
         } else if on_grid {
             self.st.outs[2]
         } else {
