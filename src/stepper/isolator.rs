@@ -507,6 +507,8 @@ struct LateLevel {
     kal: [f64; 2],
     /// [`Isolator::input_limit`]
     input_limit: f64,
+    /// `1 / h`
+    inv_h: f64,
 }
 
 impl LateLevel {
@@ -2493,6 +2495,7 @@ impl Isolator {
             dydx: [h2 * kal[0] / den, h2 * kal[1] / den],
             kal,
             input_limit: 1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h)),
+            inv_h: 1.0 / st.h,
         }
     }
 
@@ -2641,12 +2644,18 @@ impl Isolator {
         }
         // every check before any change of the state: a rejected step leaves it as it was
         let tol = snap_tolerance(h, t_end);
-        // t_end > t0 here, so truncation is the floor (and avoids a libm call per step)
-        let n_end = (((t_end - self.st.t0 + tol) / h) as u64) as f64;
+        // the grid node at or before t_end (within tol): a multiply by 1/h and a floor, not a
+        // division and two integer conversions, since the inputs of the level solved there
+        // (`grid_time(n_end)`) wait for it; the product differs from the quotient by an ulp at
+        // most, which moves the floor only for a point within an ulp of `node - tol`, the edge
+        // of the snap tolerance itself
+        let inv_h = if first { 1.0 / h } else { self.late.inv_h };
+        let n_end = ((t_end - self.st.t0 + tol) * inv_h).floor();
         let q = self.st.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(self.past_horizon(dt, t_end, n_end));
         }
+        let n_end_f = n_end;
         let n_end = n_end as u64;
         if first {
             self.start_grid(h, input);
@@ -2683,7 +2692,9 @@ impl Isolator {
                 input.x[1] + tau * (input.dx[1] + 0.5 * tau * input.ddx[1]),
             ]
         };
-        let on_grid = t_end - self.grid_time(n_end) <= tol;
+        // grid_time(n_end) from the float (an integer: the same value, no conversion back)
+        let node_end = self.st.t0 + n_end_f * self.st.h;
+        let on_grid = t_end - node_end <= tol;
         let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
         while self.st.n < last_commit {
             if self.is_late() {
@@ -2697,10 +2708,12 @@ impl Isolator {
         }
         self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
-            let lvl = self.solve_at(w, xin(self.grid_time(n_end)));
-            let out = lvl.out;
-            self.st.pending = Some(lvl);
-            out
+            let l = self.solve_at(w, xin(node_end));
+            // field by field: moved whole, the level was copied through the stack with 64-byte
+            // loads of narrower stores (a failed store forwarding, ~6% of a step)
+            let p = self.st.pending.get_or_insert_with(Level::default);
+            (p.x, p.y, p.v, p.out, p.dydx, p.kal, p.kx) = (l.x, l.y, l.v, l.out, l.dydx, l.kal, l.kx);
+            l.out
         } else if on_grid {
             self.st.outs[2]
         } else {
