@@ -16,6 +16,12 @@
 //! calls), so that the split of a communication step into stepper and FMI glue is printed
 //! beside it.
 //!
+//! Before/after in the same run: `BASELINE_LIBS=a.so:b.so cargo bench --bench fmu_master`
+//! runs the same C master over each listed library too (builds of earlier revisions, e.g.
+//! `git worktree add ../old REV && (cd ../old && cargo build --release)` and then
+//! `../old/target/release/libfractional_isolator.so`), right after this crate's, so the
+//! figures share the machine's state; the GUID and value references must be this crate's.
+//!
 //! gcc is required (Debian: gcc); the bench fails naming it when it is missing.
 
 use fractional_isolator::fmi::vars::{Var, GUID};
@@ -109,14 +115,18 @@ fn main() {
     let so = cdylib();
     let (ft, master) = build();
     let vr = |v: Var| v.info().vr.to_string();
-    let mut cmd = Command::new(&master);
-    cmd.arg(&so).arg(&ft).arg(GUID).args([vr(Var::X1), vr(Var::X2), vr(Var::F1), vr(Var::F2)]);
-    if quick {
-        cmd.arg("--quick");
+    let baselines: Vec<PathBuf> = std::env::var("BASELINE_LIBS").map(|v| v.split(':').filter(|p| !p.is_empty()).map(PathBuf::from).collect()).unwrap_or_default();
+    for lib in std::iter::once(&so).chain(&baselines) {
+        let mut cmd = Command::new(&master);
+        cmd.arg(lib).arg(&ft).arg(GUID).args([vr(Var::X1), vr(Var::X2), vr(Var::F1), vr(Var::F2)]);
+        if quick {
+            cmd.arg("--quick");
+        }
+        let which = if lib == &so { "" } else { " (baseline)" };
+        println!("== C master ({}) over {}{which} and the Feedthrough floor", master.display(), lib.display());
+        let st = cmd.status().expect("run the C master");
+        assert!(st.success(), "the C master failed on {}: {st}", lib.display());
     }
-    println!("== C master ({}) over {} and the Feedthrough floor", master.display(), so.display());
-    let st = cmd.status().expect("run the C master");
-    assert!(st.success(), "the C master failed: {st}");
 
     println!("== far-history modes per element for the horizon the stop time implies (Isolator::modes)");
     for steps in [1e4, 1e5, 1e6, 1e7, 1e8, 1e9] {
