@@ -1,5 +1,4 @@
-//! Special functions for the exact reference (model.md "Exact references", numerics.md
-//! "Special functions"): Gamma, the complex phi1 function, Kummer's 1F1(1; b; z) for complex z
+//! Special functions for the exact reference (docs/model.md, "Four reference values"): Gamma, the complex phi1 function, Kummer's 1F1(1; b; z) for complex z
 //! (equivalently the Mittag-Leffler function E_{1,b}(z) = 1F1(1; b; z)/Gamma(b)), and
 //! Gauss–Legendre nodes.
 //!

@@ -6,7 +6,7 @@ mod fmi_util;
 use common::Rng;
 use fmi_util::*;
 use fractional_isolator::fmi::exports::*;
-use fractional_isolator::fmi::snapshot::{HEADER, MAGIC};
+use fractional_isolator::fmi::snapshot::{HEADER, MAGIC, VERSION};
 use fractional_isolator::fmi::types::*;
 
 fn get_state(f: &Fmu) -> fmi2FMUstate {
@@ -151,9 +151,9 @@ fn truncated_corrupted_and_foreign_bytes_are_errors() {
     }
     // a newer format version, with a correct checksum
     let mut v2 = good.clone();
-    v2[8] = 2;
+    v2[8..12].copy_from_slice(&(VERSION + 1).to_le_bytes());
     assert_eq!(deserialize(&g, &v2).0, fmi2Error);
-    assert!(g.logged(&["format version 2"]));
+    assert!(g.logged(&[&format!("format version {}", VERSION + 1)]));
     // payload changed and checksum recomputed: either rejected with a message, or decoded;
     // a decoded state is set into a fresh instance and stepped, and every call answers with
     // OK or with fmi2Error and a message naming it; the instance is usable afterwards

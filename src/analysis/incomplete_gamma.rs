@@ -1,5 +1,5 @@
 //! `I(c, t) = integral_0^t tau^(eta-1) e^(c tau) dtau` for real c of either sign, without
-//! cancellation (model.md, "Eq. 27 -> 29"; numerics.md, "Special functions").
+//! cancellation (docs/model.md, the corrections to Eq. 27 -> 29).
 //!
 //! The article's Eq. 27 writes the relaxation estimate with lower incomplete gamma functions
 //! of possibly negative argument, and Eq. 29 with Mittag-Leffler functions

@@ -48,6 +48,8 @@ pub struct Model {
     pub extrapolation: i32,
     /// the inputs x1, x2 at the current time: as set by the master, or, when the master has
     /// not set them since the last step, continued along their derivatives to the current time
+    /// (`Isolator::inputs_now`: at a grid node the node's value, within the snap tolerance of
+    /// the current time)
     pub x: [f64; 2],
     /// input derivatives (order 1) set by fmi2SetRealInputDerivatives; they apply until they
     /// are set again (or fmi2Reset)

@@ -19,8 +19,9 @@ use bincode::Options;
 
 /// Magic bytes at the start of a serialized state.
 pub const MAGIC: [u8; 8] = *b"FRISOSTA";
-/// Current format version.
-pub const VERSION: u32 = 1;
+/// Current format version (2: the stepper's recent window of 41 values and its far-history
+/// sum as 8 partial sums; states of version 1 are refused with a message).
+pub const VERSION: u32 = 2;
 /// Header size in bytes.
 pub const HEADER: usize = 28;
 /// Marks a live snapshot (detects most stale or foreign fmi2FMUstate pointers).

@@ -69,8 +69,9 @@ pub fn bdf_order(alpha: f64) -> usize {
 /// weights behind the modes (`soe.rs`) drops an `O(R^{-j})` part, `R` = 1.78 for BDF4, so L
 /// must keep `R^{-(L+1)}` below the modes' own ~3e-9: at L = 32 it is 5.6e-9 and the
 /// accuracy tests move (preloaded sine 4.5e-9 -> 2.6e-8 of peak), at L = 40 it is 5e-11 and
-/// they do not (4th digit). 40 against 64: 71 instead of 70 modes (both 9 vectors of
-/// LANES) and 5 vectors in the dot product instead of 8, 70 -> 62 ns per internal step.
+/// they do not (4th digit). 40 against 64 (measured before the Gauss compression of the slow
+/// modes, `soe.rs`): 71 instead of 70 modes (both 9 vectors of LANES; now 56, 7 vectors) and 5
+/// vectors in the dot product instead of 8, 70 -> 62 ns per internal step.
 /// L = 41 = 1 + 40: the newest value's term `omega_1 v_n` is added apart from the dot product
 /// over the 40 older ones (whole vectors of LANES), so only one multiply and add of the
 /// history sum wait for `v_n` (the dot product and the modes run beside the step before;
@@ -84,7 +85,7 @@ const _: () = assert!((RECENT - 1).is_multiple_of(LANES));
 pub const CORRECTION_LEN: usize = 1024;
 
 /// Largest design horizon of the compressed memory [steps of max_step]: the far-history
-/// modes grow like the logarithm of the horizon (70 modes per element at 1e9 steps); 1e15
+/// modes grow like the logarithm of the horizon (56 modes per element at 1e9 steps); 1e15
 /// keeps the trapezoid nodes in ln x inside the double range with room to spare.
 pub const MAX_HORIZON_STEPS: f64 = 1e15;
 
@@ -386,20 +387,21 @@ pub(super) struct ElementMemory {
 
 impl ElementMemory {
     fn new(nmodes: usize) -> Self {
-        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: Aligned::padded(&vec![0.0; nmodes], 0.0), far: [0.0; LANES], all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
+        ElementMemory { ring: vec![0.0; 2 * RECENT], head: 0, modes: Aligned::zeros(nmodes), far: [0.0; LANES], all: Vec::new(), all_w: Vec::new(), v12: [0.0; 2] }
     }
 
-    /// `sum_{j>=1} omega_j v_{n-j}` for the level n = (committed levels) + 1.
-    #[inline]
-    fn history(&self, k: &ElementKernel, memory: Memory) -> f64 {
+    /// `sum_{j>=1} omega_j v_{n-j}` for the level n = (committed levels) + 1, at the vector
+    /// width `w` (inside the step, `Isolator::advance_at`, the width it is compiled for;
+    /// elsewhere `k.simd`, chosen per call).
+    #[inline(always)]
+    fn history<W: Width>(&self, k: &ElementKernel, memory: Memory, w: W) -> f64 {
         match memory {
-            Memory::Compressed => self.history_at(k, k.simd),
+            Memory::Compressed => self.history_at(k, w),
             Memory::Full => full_sum(&self.all_w, &self.all),
         }
     }
 
-    /// [`ElementMemory::history`] with the compressed memory at the vector width `w` (the
-    /// late path, compiled for the width: `lanes::run`; elsewhere `k.simd`, chosen per call).
+    /// [`ElementMemory::history`] with the compressed memory.
     #[inline(always)]
     fn history_at<W: Width>(&self, k: &ElementKernel, w: W) -> f64 {
         // the newest value apart (RECENT's doc): the rest does not wait for it
@@ -428,13 +430,14 @@ impl ElementMemory {
         self.ring[r + RECENT] += d;
     }
 
-    /// Appends v_n (level n = committed + 1).
-    fn push(&mut self, k: &ElementKernel, memory: Memory, v: f64, level: u64) {
+    /// Appends v_n (level n = committed + 1), at the vector width `w` (as `history`).
+    #[inline(always)]
+    fn push<W: Width>(&mut self, k: &ElementKernel, memory: Memory, v: f64, level: u64, w: W) {
         if level <= 2 {
             self.v12[level as usize - 1] = v;
         }
         match memory {
-            Memory::Compressed => self.push_late_at(k, v, k.simd),
+            Memory::Compressed => self.push_late_at(k, v, w),
             Memory::Full => {
                 self.all.push(v);
                 let n = self.all.len();
@@ -518,7 +521,7 @@ impl LateLevel {
     #[inline(always)]
     fn solve(&self, x: [f64; 2], known: [f64; 2], y: [f64; 2], f: [f64; 2], u0: [f64; 2], m: f64) -> (f64, [f64; 2], [f64; 2]) {
         // the history sums `known` arrive last (they wait for the newest v): they enter last,
-        // two adds, a multiply and a subtraction before y_n
+        // an add, a multiply by h2, a subtraction and the multiply by inv_den before y_n
         let mut offset = 0.0;
         for i in 0..2 {
             offset += -self.k[i] * x[i] - self.w_unknown[i] * (x[i] + u0[i]);
@@ -640,9 +643,9 @@ struct IntervalResponse {
     df: Vec<[f64; SOURCES]>,
     dfo: Vec<[[f64; SOURCES]; 2]>,
     /// for intervals longer than the exact recent window: change of the far-history modes
-    /// (per element, per mode, per input) and of their sum `far`
+    /// (per element, per mode, per input); their sum `far` needs none, the commit that follows
+    /// every `apply_interval` recomputes it from the modes
     dmodes: [Vec<[f64; SOURCES]>; 2],
-    dfar: [[f64; SOURCES]; 2],
 }
 
 /// Sources of an interval's response (see [`Isolator::interval_response`]): c = 0, 1 the
@@ -686,7 +689,6 @@ impl Clone for IntervalResponse {
         self.dfo.clone_from(&src.dfo);
         self.dmodes[0].clone_from(&src.dmodes[0]);
         self.dmodes[1].clone_from(&src.dmodes[1]);
-        self.dfar = src.dfar;
     }
 }
 
@@ -1168,6 +1170,13 @@ pub fn snap_tolerance(h: f64, t: f64) -> f64 {
     (GRID_SNAP * h + GRID_SNAP_TIME_REL * t.abs()).min(GRID_SNAP_MAX * h)
 }
 
+/// The grid node before `n` (for [`Isolator::advance`]'s rare step back, out of line).
+#[cold]
+#[inline(never)]
+fn node_before(n: f64) -> f64 {
+    n - 1.0
+}
+
 // The step's refusals, out of line (`#[cold]`): the checks of every step stay a few compares
 // and branches, the messages' formatting away from them.
 #[cold]
@@ -1291,10 +1300,11 @@ impl Isolator {
         self.late.input_limit
     }
 
-    /// The inputs the last step continued to at the current time (its input model there): at
-    /// a grid node the pending level's, the values its outputs were solved with, so a master
-    /// that reads the outputs before setting new inputs gets them as they are; off the grid
-    /// the model's value at the time.
+    /// The inputs the last step continued to (its input model there): at a grid node the
+    /// pending level's, the values its outputs were solved with (at the node's time, within
+    /// `snap_tolerance` of the current time), so a master that reads the outputs before
+    /// setting new inputs gets them as they are; off the grid the model's value at the
+    /// current time.
     pub fn inputs_now(&self) -> [f64; 2] {
         self.st.pending.as_ref().map_or(self.st.x_now, |p| p.x)
     }
@@ -1329,7 +1339,7 @@ impl Isolator {
             let k = &self.kernel.el[i];
             let mut m = ElementMemory::new(k.far_c.len());
             for (j, &v) in dv.iter().enumerate() {
-                m.push(k, memory, v, j as u64 + 1);
+                m.push(k, memory, v, j as u64 + 1, k.simd);
             }
             m
         })
@@ -1724,7 +1734,7 @@ impl Isolator {
         }
         let memory = st.settings.memory;
         let ctx = LevelContext {
-            history: [st.mem[0].history(&self.kernel.el[0], memory), st.mem[1].history(&self.kernel.el[1], memory)],
+            history: [st.mem[0].history(&self.kernel.el[0], memory, w), st.mem[1].history(&self.kernel.el[1], memory, w)],
             v12: [st.mem[0].v12, st.mem[1].v12],
             y: st.y,
             f: st.f,
@@ -2022,31 +2032,29 @@ impl Isolator {
     #[inline(always)]
     fn commit_at<W: Width>(&mut self, w: W, l: Level) {
         let level = self.st.n + 1;
-        if self.is_late() {
+        let late = self.is_late();
+        let el = &self.kernel.el;
+        let [m0, m1] = &mut self.st.mem;
+        if late {
             // what `advance_late_at` does for one level
-            let el = &self.kernel.el;
-            let [m0, m1] = &mut self.st.mem;
             m0.push_late_at(&el[0], l.v[0], w);
             m1.push_late_at(&el[1], l.v[1], w);
-            let st = &mut self.st;
-            st.y = [l.y, st.y[0]];
-            st.f = [l.out.f1 + l.out.f2, st.f[0]];
-            st.outs = [st.outs[1], st.outs[2], l.out];
-            st.n = level;
-            return;
-        }
-        for i in 0..2 {
+        } else {
             let memory = self.st.settings.memory;
-            self.st.mem[i].push(&self.kernel.el[i], memory, l.v[i], level);
+            m0.push(&el[0], memory, l.v[0], level, w);
+            m1.push(&el[1], memory, l.v[1], level, w);
         }
         let st = &mut self.st;
         st.y = [l.y, st.y[0]];
         st.f = [l.out.f1 + l.out.f2, st.f[0]];
         st.outs = [st.outs[1], st.outs[2], l.out];
+        st.n = level;
+        if late {
+            return;
+        }
         if level == 1 {
             st.f_first = l.out.f1 + l.out.f2;
         }
-        st.n = level;
         // the kinks whose tables end here hand over to the state
         let len = KINK_TABLE_LEN as u64;
         if (level == len || (self.st.kinks_until != 0 && level > len)) && self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) {
@@ -2102,7 +2110,6 @@ impl Isolator {
         }
         iv.dmodes[0].clear();
         iv.dmodes[1].clear();
-        iv.dfar = [[0.0; SOURCES]; 2];
         for c in 0..SOURCES {
             for j in 0..m_lv {
                 let level = n_start + 1 + j as u64;
@@ -2166,9 +2173,6 @@ impl Isolator {
                         }
                         dm[mi][c] = acc;
                     }
-                }
-                for c in 0..SOURCES {
-                    iv.dfar[i][c] = k.far_c.iter().zip(&dm).map(|(fc, d)| fc * d[c]).sum();
                 }
                 iv.dmodes[i] = dm;
             }
@@ -2285,7 +2289,6 @@ impl Isolator {
                 for (nk, d) in mem.modes.iter_mut().zip(&iv.dmodes[i]) {
                     *nk += comb(d);
                 }
-                mem.far[0] += comb(&iv.dfar[i]);
             }
         }
         for lv in 1..=2u64 {
@@ -2550,7 +2553,7 @@ impl Isolator {
         let el = &self.kernel.el;
         let history = match st.settings.memory {
             Memory::Compressed => [st.mem[0].history_at(&el[0], w), st.mem[1].history_at(&el[1], w)],
-            Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full)),
+            Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full, w)),
         };
         let known = [st.ch[0] * history[0], st.ch[1] * history[1]];
         let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
@@ -2616,9 +2619,9 @@ impl Isolator {
         self.advance(t_end, input)
     }
 
-    /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`] (inlined into both, so
-    /// neither pays for a call and a `Result` passed through memory), at the CPU's vector
-    /// width ([`Advance`]).
+    /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`], at the CPU's vector
+    /// width ([`Advance`]: one call per step into the width's entry point of `lanes::run`,
+    /// which as a target-feature function is not inlined into its callers).
     #[inline(always)]
     fn advance(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
         run(self.kernel.el[0].simd, Advance { iso: self, t_end, input })
@@ -2644,18 +2647,21 @@ impl Isolator {
         }
         // every check before any change of the state: a rejected step leaves it as it was
         let tol = snap_tolerance(h, t_end);
-        // the grid node at or before t_end (within tol): a multiply by 1/h and a floor, not a
-        // division and two integer conversions, since the inputs of the level solved there
-        // (`grid_time(n_end)`) wait for it; the product differs from the quotient by an ulp at
-        // most, which moves the floor only for a point within an ulp of `node - tol`, the edge
-        // of the snap tolerance itself
+        // the grid node at or before t_end + tol: a multiply by 1/h and a floor, not a division
+        // and two integer conversions, since the inputs of the level solved there wait for it;
+        // a product (or quotient) rounded up to the next integer would put the node an ulp past
+        // t_end + tol, so that case steps back (a branch out of line, not a select on the path)
         let inv_h = if first { 1.0 / h } else { self.late.inv_h };
-        let n_end = ((t_end - self.st.t0 + tol) * inv_h).floor();
+        let mut n_end = ((t_end - self.st.t0 + tol) * inv_h).floor();
+        if self.st.t0 + n_end * h > t_end + tol {
+            n_end = node_before(n_end);
+        }
         let q = self.st.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(self.past_horizon(dt, t_end, n_end));
         }
-        let n_end_f = n_end;
+        // the node's time from the float (an integer: grid_time's value without converting back)
+        let node_end = self.st.t0 + n_end * h;
         let n_end = n_end as u64;
         if first {
             self.start_grid(h, input);
@@ -2692,8 +2698,6 @@ impl Isolator {
                 input.x[1] + tau * (input.dx[1] + 0.5 * tau * input.ddx[1]),
             ]
         };
-        // grid_time(n_end) from the float (an integer: the same value, no conversion back)
-        let node_end = self.st.t0 + n_end_f * self.st.h;
         let on_grid = t_end - node_end <= tol;
         let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
         while self.st.n < last_commit {
@@ -2708,12 +2712,13 @@ impl Isolator {
         }
         self.st.between = None;
         self.st.cur = if on_grid && n_end > self.st.n {
-            let l = self.solve_at(w, xin(node_end));
-            // field by field: moved whole, the level was copied through the stack with 64-byte
-            // loads of narrower stores (a failed store forwarding, ~6% of a step)
+            let Level { x, y, v, out, dydx, kal, kx } = self.solve_at(w, xin(node_end));
+            // field by field (every field: the pattern above is exhaustive): moved whole, the
+            // level was copied through the stack with 64-byte loads of narrower stores (a failed
+            // store forwarding, ~6% of a step)
             let p = self.st.pending.get_or_insert_with(Level::default);
-            (p.x, p.y, p.v, p.out, p.dydx, p.kal, p.kx) = (l.x, l.y, l.v, l.out, l.dydx, l.kal, l.kx);
-            l.out
+            (p.x, p.y, p.v, p.out, p.dydx, p.kal, p.kx) = (x, y, v, out, dydx, kal, kx);
+            out
         } else if on_grid {
             self.st.outs[2]
         } else {
@@ -2758,13 +2763,13 @@ mod tests {
             for n in 1..=n_total {
                 // level n: history from v_1..v_{n-1} (v_0 = 0)
                 if n == next_check || n == n_total {
-                    let comp = mem.history(&k, Memory::Compressed) + w[0] * v[n];
+                    let comp = mem.history(&k, Memory::Compressed, k.simd) + w[0] * v[n];
                     let full: f64 = (0..n).map(|j| w[j] * v[n - j]).sum::<f64>();
                     worst = worst.max((comp - full).abs());
                     scale = scale.max(full.abs());
                     next_check = (next_check as f64 * 1.17) as usize;
                 }
-                mem.push(&k, Memory::Compressed, v[n], n as u64);
+                mem.push(&k, Memory::Compressed, v[n], n as u64, k.simd);
             }
             println!("a = {a}: compressed vs full convolution over {n_total} steps: {:.3e} relative", worst / scale);
             // measured 1.1e-11 .. 3.6e-11 (a = 0.075 .. 0.3)

@@ -2,20 +2,24 @@
 //! fixed order of partial sums, and their dispatch to the widest vectors the CPU has.
 //! The arithmetic (lanes, chains, order, fused multiply-adds) is the same at every width, so
 //! results are the same bits on every x86_64 machine (tested below against the portable code,
-//! whose `mul_add` is the same single-rounding operation). Fused multiply-adds: the loops are
-//! bound by the throughput of vector arithmetic (one internal step is ~150 vector operations,
-//! most of them the modes'), and a product fused into its sum is one operation instead of two:
-//! 3 instead of 5 per mode and 1 instead of 2 per term of the dot product (60 -> 50 ns per
-//! internal step, `examples/step_cost 5000000 10`).
+//! whose `mul_add` is the same single-rounding operation; on an x86_64 CPU without AVX2 and
+//! FMA that is a libm call per operation: correct, but several times slower). Fused
+//! multiply-adds: the loops are bound by the throughput of vector arithmetic (measured at
+//! ebf40fd, with 9 vectors of modes: one internal step was ~150 vector operations, most of them
+//! the modes'), and a product fused into its sum is one operation instead of two: 3 instead of
+//! 5 per mode and 1 instead of 2 per term of the dot product (60 -> 50 ns per internal step
+//! then, `examples/step_cost 5000000 10`).
 //!
 //! Order: the data is cut into chunks of LANES values; chunk j is fused (product plus
 //! accumulator, one rounding) lane by lane into
 //! accumulator `j % CHAINS` (CHAINS independent dependency chains, so consecutive adds do
 //! not wait on each other's latency); the accumulators are combined as
-//! `(acc0 + acc1) + (acc2 + acc3)` lane by lane, and the LANES lanes as a tree,
+//! `(acc0 + acc1) + (acc2 + acc3)` lane by lane; the far-history recursion stops there (its
+//! LANES partial sums, [`Partial`]), the dot product adds those of the same history sum lane
+//! by lane and reduces the LANES lanes as a tree,
 //! `((l0 + l4) + (l2 + l6)) + ((l1 + l5) + (l3 + l7))` (the order of a vector reduction:
-//! halves added). The chains keep the sums' latency short (2 + 2 + 3 dependent operations
-//! for the 40-value window instead of 5 + 7 with one accumulator and a sequential
+//! halves added). The chains keep the sums' latency short (2 + 2 + 1 + 3 dependent
+//! operations for the 40-value window instead of 5 + 7 with one accumulator and a sequential
 //! reduction); neither sum waits for the newest value (`RECENT`), so they run beside the
 //! step before.
 
@@ -33,9 +37,16 @@ const _: () = assert!(std::mem::size_of::<Chunk>() == LANES * 8);
 
 /// A slice of f64 in whole, cache-line aligned chunks of LANES (the mode tables and sums of
 /// the hot loops); serialized as the plain list of its values.
-#[derive(Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
+#[derive(Debug, PartialEq, Default, serde::Deserialize)]
+#[serde(try_from = "Vec<f64>")]
 pub struct Aligned(Vec<Chunk>);
+
+impl serde::Serialize for Aligned {
+    /// The plain list of its values (without a copy).
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
+}
 
 impl Clone for Aligned {
     fn clone(&self) -> Aligned {
@@ -51,6 +62,10 @@ impl Aligned {
     /// `values`, padded with `pad` to whole chunks.
     pub fn padded(values: &[f64], pad: f64) -> Aligned {
         Aligned(values.chunks(LANES).map(|c| Chunk(std::array::from_fn(|l| c.get(l).copied().unwrap_or(pad)))).collect())
+    }
+    /// `n` zeros, padded with zeros to whole chunks.
+    pub fn zeros(n: usize) -> Aligned {
+        Aligned(vec![Chunk::default(); n.div_ceil(LANES)])
     }
     /// Bytes of its allocation.
     pub fn capacity_bytes(&self) -> usize {
@@ -84,11 +99,6 @@ impl TryFrom<Vec<f64>> for Aligned {
     }
 }
 
-impl From<Aligned> for Vec<f64> {
-    fn from(a: Aligned) -> Vec<f64> {
-        a.to_vec()
-    }
-}
 /// Independent accumulators (see the module doc).
 const CHAINS: usize = 4;
 
@@ -154,7 +164,7 @@ pub enum Simd {
 pub fn detect_simd() -> Simd {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        if std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("fma") {
             return Simd::Avx512;
         }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
@@ -201,6 +211,12 @@ mod x86 {
         }};
     }
 
+    /// `(a0 + a1) + (a2 + a3)`: the accumulators combined lane by lane (module doc).
+    #[target_feature(enable = "avx512f")]
+    fn combine512(a0: __m512d, a1: __m512d, a2: __m512d, a3: __m512d) -> __m512d {
+        _mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3))
+    }
+
     #[target_feature(enable = "avx512f")]
     fn tree512(s: __m512d) -> f64 {
         // (l0+l4, l1+l5, l2+l6, l3+l7), then (q0+q2, q1+q3), then their sum
@@ -228,7 +244,7 @@ mod x86 {
             _mm512_fmadd_pd(_mm512_loadu_pd(pa.add(j * LANES)), _mm512_loadu_pd(pb.add(j * LANES)), acc)
         });
         // SAFETY: as above (`plus` is LANES values)
-        unsafe { tree512(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3)), _mm512_loadu_pd(plus.as_ptr()))) }
+        unsafe { tree512(_mm512_add_pd(combine512(a0, a1, a2, a3), _mm512_loadu_pd(plus.as_ptr()))) }
     }
 
     #[target_feature(enable = "avx512f")]
@@ -257,7 +273,7 @@ mod x86 {
         });
         let mut out = [0.0; LANES];
         // SAFETY: as above (`out` is LANES values)
-        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), _mm512_add_pd(_mm512_add_pd(a0, a1), _mm512_add_pd(a2, a3))) };
+        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), combine512(a0, a1, a2, a3)) };
         out
     }
 
@@ -277,6 +293,12 @@ mod x86 {
         Pair(_mm256_add_pd(x.0, y.0), _mm256_add_pd(x.1, y.1))
     }
 
+    /// `(a0 + a1) + (a2 + a3)` lane by lane (module doc).
+    #[target_feature(enable = "avx2,fma")]
+    fn combine256(a0: Pair, a1: Pair, a2: Pair, a3: Pair) -> Pair {
+        add_pair(add_pair(a0, a1), add_pair(a2, a3))
+    }
+
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub unsafe fn dot_avx2(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
@@ -289,7 +311,7 @@ mod x86 {
     #[inline(always)]
     pub unsafe fn dot_avx2_inline(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
-        // SAFETY: the CPU has AVX2 (the caller's contract)
+        // SAFETY: the CPU has AVX2 and FMA (the caller's contract)
         let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
         // SAFETY: see the module doc
         let (a0, a1, a2, a3) = chains!(a.len() / LANES, z, |acc, j| unsafe {
@@ -300,7 +322,7 @@ mod x86 {
         });
         // SAFETY: as above (`plus` is LANES values)
         unsafe {
-            let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+            let s = combine256(a0, a1, a2, a3);
             let s = add_pair(s, Pair(_mm256_loadu_pd(plus.as_ptr()), _mm256_loadu_pd(plus.as_ptr().add(4))));
             tree256(s.0, s.1)
         }
@@ -309,20 +331,20 @@ mod x86 {
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        // SAFETY: this function has AVX2
+        // SAFETY: this function has AVX2 and FMA
         unsafe { update_modes_avx2_inline(modes, d, c, v) }
     }
 
     /// The body of [`update_modes_avx2`], without the target feature so that it can be
-    /// `inline(always)`: inside code compiled with AVX2 as a whole (`super::Avx2` within
+    /// `inline(always)`: inside code compiled with AVX2 and FMA as a whole (`super::Avx2` within
     /// `super::run`) it and its intrinsics inline, which saves the call and the spills around
     /// it (~30 instructions per use; `#[inline]` on the target-feature function was not taken
     /// there). Elsewhere the intrinsics stay calls: correct, only slow.
-    /// SAFETY: as the module doc (the CPU has AVX2).
+    /// SAFETY: as the module doc (the CPU has AVX2 and FMA).
     #[inline(always)]
     pub unsafe fn update_modes_avx2_inline(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
         let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
-        // SAFETY: the CPU has AVX2 (the caller's contract)
+        // SAFETY: the CPU has AVX2 and FMA (the caller's contract)
         let vv = unsafe { _mm256_set1_pd(v) };
         // SAFETY: as above
         let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
@@ -345,7 +367,7 @@ mod x86 {
         let mut out = [0.0; LANES];
         // SAFETY: as above (`out` is LANES values)
         unsafe {
-            let s = add_pair(add_pair(a0, a1), add_pair(a2, a3));
+            let s = combine256(a0, a1, a2, a3);
             _mm256_storeu_pd(out.as_mut_ptr(), s.0);
             _mm256_storeu_pd(out.as_mut_ptr().add(4), s.1);
         }
@@ -440,7 +462,7 @@ impl Width for Portable {
     }
 }
 
-/// AVX2 (made only by [`run`] on a CPU that has it).
+/// AVX2 with FMA (made only by [`run`] on a CPU that has both).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy, Debug)]
 pub struct Avx2(());
@@ -450,13 +472,13 @@ impl Width for Avx2 {
     #[inline(always)]
     fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64 {
         check_dot(a, b);
-        // SAFETY: an Avx2 value exists only on a CPU with AVX2 (`run`); lengths checked above
+        // SAFETY: an Avx2 value exists only on a CPU with AVX2 and FMA (`run`); lengths checked above
         unsafe { x86::dot_avx2_inline(a, b, plus) }
     }
     #[inline(always)]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
         check_modes(modes, d, c);
-        // SAFETY: as in `dot` (inlined into `run_avx2`, compiled with AVX2)
+        // SAFETY: as in `dot` (inlined into `run_avx2`, compiled with AVX2 and FMA)
         unsafe { x86::update_modes_avx2_inline(modes, d, c, v) }
     }
 }
@@ -554,6 +576,31 @@ mod tests {
     }
 
     #[test]
+    fn aligned_chunks_serialize_as_their_values_and_refuse_a_partial_chunk() {
+        let v: Vec<f64> = data(3 * LANES, 11);
+        let a = Aligned::padded(&v, 0.0);
+        assert_eq!(a.as_ptr() as usize % 64, 0, "a chunk starts on a cache line");
+        assert_eq!(&a[..], &v[..]);
+        let bytes = bincode::serialize(&a).unwrap();
+        assert_eq!(bytes, bincode::serialize(&v).unwrap(), "the plain list of values");
+        let back: Aligned = bincode::deserialize(&bytes).unwrap();
+        assert_eq!(back, a);
+        let short = bincode::serialize(&v[..LANES + 3].to_vec()).unwrap();
+        let e = bincode::deserialize::<Aligned>(&short).unwrap_err().to_string();
+        assert!(e.contains("whole number of chunks"), "{e}");
+        // zeros and padding: whole chunks, the padding with the given value
+        assert_eq!(Aligned::zeros(LANES + 1).len(), 2 * LANES);
+        let p = Aligned::padded(&[1.0; 3], 7.0);
+        assert_eq!(&p[..], &[1.0, 1.0, 1.0, 7.0, 7.0, 7.0, 7.0, 7.0]);
+        // clone_from into the allocation it has
+        let mut c = Aligned::zeros(3 * LANES);
+        let before = c.as_ptr();
+        c.clone_from(&a);
+        assert_eq!(c.as_ptr(), before);
+        assert_eq!(c, a);
+    }
+
+    #[test]
     fn every_width_gives_the_bits_of_the_portable_code() {
         let widths: Vec<Simd> = match detect_simd() {
             Simd::Avx512 => vec![Simd::Avx512, Simd::Avx2],
@@ -582,6 +629,21 @@ mod tests {
             if n == 2 * LANES {
                 let p: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x * y).collect();
                 let s: Vec<f64> = (0..LANES).map(|l| ((p[l] + p[LANES + l]) + (0.0 + 0.0)) + plus[l]).collect();
+                let want = ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]));
+                assert_eq!(base.to_bits(), want.to_bits());
+            }
+            // 5 chunks: chunk 4 fused into chain 0's accumulator (one rounding of the product
+            // plus what chunk 0 left there)
+            if n == 5 * LANES {
+                let at = |j: usize, l: usize| (a[j * LANES + l], b[j * LANES + l]);
+                let s: Vec<f64> = (0..LANES)
+                    .map(|l| {
+                        let (a4, b4) = at(4, l);
+                        let c0 = a4.mul_add(b4, at(0, l).0 * at(0, l).1);
+                        let (c1, c2, c3) = (at(1, l).0 * at(1, l).1, at(2, l).0 * at(2, l).1, at(3, l).0 * at(3, l).1);
+                        ((c0 + c1) + (c2 + c3)) + plus[l]
+                    })
+                    .collect();
                 let want = ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]));
                 assert_eq!(base.to_bits(), want.to_bits());
             }

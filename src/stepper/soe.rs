@@ -2,7 +2,8 @@
 //!
 //! For j > L the CQ weights of `delta_p(zeta)^a` (see `weights.rs`) have the exact integral
 //! representation (deform the Cauchy integral for the Taylor coefficient onto the branch cut
-//! `zeta = e^x`, `x > 0`, of `(1 - zeta)^a`; numerics.md, Lubich–Schädle fast convolution):
+//! `zeta = e^x`, `x > 0`, of `(1 - zeta)^a`; the representation behind Lubich and Schädle's
+//! fast convolution, SIAM J. Sci. Comput. 24 (2002)):
 //!
 //! `omega_j = -(sin(pi a)/pi) int_0^X (e^x - 1)^a Q(e^x)^a e^{-j x} dx + O(R^{-j})`,
 //!
@@ -57,8 +58,7 @@ pub fn far_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode>
 /// degree `2n - 1` exactly, so it reproduces their sum `sum_m c_m e^{-j x_m}` to
 /// `~2 (C^2/16)^n / (2n)!` of their total weight (C = `SOE_GAUSS_CUT`; 1.7e-12 for C = 2,
 /// n = 6; measured: the rounding of the sum) at every lag up to the horizon, with n modes instead of the ~17 that the trapezoid
-/// rule spends on the three decades below `1/horizon` (numerics.md: Gauss compression of the
-/// slowest cluster). All `c_m` have one sign, so the measure is positive and its Gauss nodes
+/// rule spends on the three decades below `1/horizon`. All `c_m` have one sign, so the measure is positive and its Gauss nodes
 /// lie inside the cluster (positive rates, coefficients of the same sign). The rule comes
 /// from the Lanczos recurrence of the measure (Golub–Welsch: the nodes are the eigenvalues
 /// of its Jacobi matrix, the weights the squared first components of the eigenvectors).
