@@ -2551,11 +2551,8 @@ impl Isolator {
         let st = &self.st;
         let c = &self.late;
         let el = &self.kernel.el;
-        let history = match st.settings.memory {
-            Memory::Compressed => [st.mem[0].history_at(&el[0], w), st.mem[1].history_at(&el[1], w)],
-            Memory::Full => [0, 1].map(|i| st.mem[i].history(&el[i], Memory::Full, w)),
-        };
-        let known = [st.ch[0] * history[0], st.ch[1] * history[1]];
+        let memory = st.settings.memory;
+        let known = [st.ch[0] * st.mem[0].history(&el[0], memory, w), st.ch[1] * st.mem[1].history(&el[1], memory, w)];
         let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }

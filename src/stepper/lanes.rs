@@ -179,7 +179,7 @@ mod x86 {
     //! The module doc's order with 512-bit vectors (one per chunk) and 256-bit vectors (two
     //! per chunk: lanes 0-3 and 4-7). SAFETY of every function: the caller has checked the
     //! CPU feature (`detect_simd`), the slices have equal lengths that are multiples of
-    //! LANES (asserted in `dot` / `update_modes`), and every load and store is unaligned
+    //! LANES (asserted by `check_dot` / `check_modes` in the `Width` methods), and every load and store is unaligned
     //! within them.
     use super::{Partial, LANES};
     use std::arch::x86_64::*;
@@ -225,17 +225,10 @@ mod x86 {
         _mm_cvtsd_f64(_mm_add_sd(r, _mm_unpackhi_pd(r, r)))
     }
 
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    pub unsafe fn dot_avx512(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
-        // SAFETY: this function has AVX-512F
-        unsafe { dot_avx512_inline(a, b, plus) }
-    }
-
-    /// The body of [`dot_avx512`], for `super::Avx512` within `super::run` (see
-    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX-512F).
+    /// The dot product at 512 bits, for `super::Avx512` within `super::run` (see
+    /// [`update_modes_avx2`]). SAFETY: as the module doc (the CPU has AVX-512F).
     #[inline(always)]
-    pub unsafe fn dot_avx512_inline(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
+    pub unsafe fn dot_avx512(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
         // SAFETY: the CPU has AVX-512F (the caller's contract)
         let z = unsafe { _mm512_setzero_pd() };
@@ -247,17 +240,10 @@ mod x86 {
         unsafe { tree512(_mm512_add_pd(combine512(a0, a1, a2, a3), _mm512_loadu_pd(plus.as_ptr()))) }
     }
 
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    pub unsafe fn update_modes_avx512(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        // SAFETY: this function has AVX-512F
-        unsafe { update_modes_avx512_inline(modes, d, c, v) }
-    }
-
-    /// The body of [`update_modes_avx512`], for `super::Avx512` within `super::run` (see
-    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX-512F).
+    /// The far-history recursion at 512 bits, for `super::Avx512` within `super::run` (see
+    /// [`update_modes_avx2`]). SAFETY: as the module doc (the CPU has AVX-512F).
     #[inline(always)]
-    pub unsafe fn update_modes_avx512_inline(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
+    pub unsafe fn update_modes_avx512(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
         let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
         // SAFETY: the CPU has AVX-512F (the caller's contract)
         let vv = unsafe { _mm512_set1_pd(v) };
@@ -299,17 +285,10 @@ mod x86 {
         add_pair(add_pair(a0, a1), add_pair(a2, a3))
     }
 
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub unsafe fn dot_avx2(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
-        // SAFETY: this function has AVX2 and FMA
-        unsafe { dot_avx2_inline(a, b, plus) }
-    }
-
-    /// The body of [`dot_avx2`], for `super::Avx2` within `super::run` (see
-    /// [`update_modes_avx2_inline`]). SAFETY: as the module doc (the CPU has AVX2 and FMA).
+    /// The dot product at 256 bits, for `super::Avx2` within `super::run` (see
+    /// [`update_modes_avx2`]). SAFETY: as the module doc (the CPU has AVX2 and FMA).
     #[inline(always)]
-    pub unsafe fn dot_avx2_inline(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
+    pub unsafe fn dot_avx2(a: &[f64], b: &[f64], plus: &Partial) -> f64 {
         let (pa, pb) = (a.as_ptr(), b.as_ptr());
         // SAFETY: the CPU has AVX2 and FMA (the caller's contract)
         let z = unsafe { Pair(_mm256_setzero_pd(), _mm256_setzero_pd()) };
@@ -328,21 +307,14 @@ mod x86 {
         }
     }
 
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        // SAFETY: this function has AVX2 and FMA
-        unsafe { update_modes_avx2_inline(modes, d, c, v) }
-    }
-
-    /// The body of [`update_modes_avx2`], without the target feature so that it can be
-    /// `inline(always)`: inside code compiled with AVX2 and FMA as a whole (`super::Avx2` within
-    /// `super::run`) it and its intrinsics inline, which saves the call and the spills around
-    /// it (~30 instructions per use; `#[inline]` on the target-feature function was not taken
-    /// there). Elsewhere the intrinsics stay calls: correct, only slow.
+    /// The far-history recursion at 256 bits, without a target feature of its own so that it
+    /// can be `inline(always)`: inside code compiled with AVX2 and FMA as a whole (`super::Avx2`
+    /// within `super::run`) it and its intrinsics inline, which saves a call and the spills
+    /// around it (~30 instructions per use; `#[inline]` on a target-feature function was not
+    /// taken there). The same for the three others.
     /// SAFETY: as the module doc (the CPU has AVX2 and FMA).
     #[inline(always)]
-    pub unsafe fn update_modes_avx2_inline(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
+    pub unsafe fn update_modes_avx2(modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
         let (pm, pd, pc) = (modes.as_mut_ptr(), d.as_ptr(), c.as_ptr());
         // SAFETY: the CPU has AVX2 and FMA (the caller's contract)
         let vv = unsafe { _mm256_set1_pd(v) };
@@ -387,61 +359,45 @@ fn check_modes(modes: &[f64], d: &[f64], c: &[f64]) {
     assert!(modes.len() == d.len() && modes.len() == c.len() && modes.len().is_multiple_of(LANES));
 }
 
-/// `sum a_i b_i + sum plus` over two slices of the same length, a multiple of LANES, and the
-/// LANES partial sums `plus` of another sum (`update_modes`): one tree for both.
-#[inline]
-pub fn dot(a: &[f64], b: &[f64], plus: &Partial, simd: Simd) -> f64 {
-    check_dot(a, b);
-    match simd {
-        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
-        // lengths are checked above.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => unsafe { x86::dot_avx512(a, b, plus) },
-        // SAFETY: as above.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => unsafe { x86::dot_avx2(a, b, plus) },
-        _ => dot_base(a, b, plus),
-    }
-}
-
-/// Far-history recursion over the modes (see `update_modes_base`): three slices of the same
-/// length, a multiple of LANES; the new sum as its LANES partial sums.
-#[inline]
-pub fn update_modes(modes: &mut [f64], d: &[f64], c: &[f64], v: f64, simd: Simd) -> Partial {
-    check_modes(modes, d, c);
-    match simd {
-        // SAFETY: the variant is chosen by `detect_simd` from what the CPU reports; the
-        // lengths are checked above.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => unsafe { x86::update_modes_avx512(modes, d, c, v) },
-        // SAFETY: as above.
-        #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => unsafe { x86::update_modes_avx2(modes, d, c, v) },
-        _ => update_modes_base(modes, d, c, v),
-    }
-}
-
 /// A vector width the CPU has, as a value: the two hot loops at that width. Code generic over
 /// it and started by [`run`] is compiled for that width as a whole, so the loops inline into
 /// it (no call, no dispatch on `Simd` per use). The values exist only where the CPU has the
 /// width (`run` makes them from `detect_simd`'s answer), which makes their methods safe.
 pub trait Width: Copy {
-    /// [`dot`] at this width.
+    /// `sum a_i b_i + sum plus` over two slices of the same length, a multiple of LANES, and
+    /// the LANES partial sums `plus` of another sum (`update_modes`): one tree for both
+    /// (`dot_base`).
     fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64;
-    /// [`update_modes`] at this width.
+    /// The far-history recursion over the modes (`update_modes_base`): three slices of the
+    /// same length, a multiple of LANES; the new sum as its LANES partial sums.
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial;
 }
 
-/// The width chosen per call ([`dot`], [`update_modes`]: a dispatch on the value), for code
-/// outside [`run`].
+/// The width chosen per call, for code outside [`run`]: each sum is a [`run`] of its own.
 impl Width for Simd {
     #[inline]
     fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64 {
-        dot(a, b, plus, self)
+        struct Dot<'a>(&'a [f64], &'a [f64], &'a Partial);
+        impl AtWidth for Dot<'_> {
+            type Out = f64;
+            #[inline(always)]
+            fn at<W: Width>(self, w: W) -> f64 {
+                w.dot(self.0, self.1, self.2)
+            }
+        }
+        run(self, Dot(a, b, plus))
     }
     #[inline]
     fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        update_modes(modes, d, c, v, self)
+        struct Modes<'a>(&'a mut [f64], &'a [f64], &'a [f64], f64);
+        impl AtWidth for Modes<'_> {
+            type Out = Partial;
+            #[inline(always)]
+            fn at<W: Width>(self, w: W) -> Partial {
+                w.update_modes(self.0, self.1, self.2, self.3)
+            }
+        }
+        run(self, Modes(modes, d, c, v))
     }
 }
 
@@ -462,47 +418,42 @@ impl Width for Portable {
     }
 }
 
-/// AVX2 with FMA (made only by [`run`] on a CPU that has both).
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy, Debug)]
-pub struct Avx2(());
+/// A vector width of the x86 module: a value that exists only on a CPU with its features
+/// (made by [`run`] from `detect_simd`'s answer), and its two loops.
+macro_rules! x86_width {
+    ($(#[$doc:meta])* $name:ident, $dot:ident, $modes:ident) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[derive(Clone, Copy, Debug)]
+        pub struct $name(());
 
-#[cfg(target_arch = "x86_64")]
-impl Width for Avx2 {
-    #[inline(always)]
-    fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64 {
-        check_dot(a, b);
-        // SAFETY: an Avx2 value exists only on a CPU with AVX2 and FMA (`run`); lengths checked above
-        unsafe { x86::dot_avx2_inline(a, b, plus) }
-    }
-    #[inline(always)]
-    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        check_modes(modes, d, c);
-        // SAFETY: as in `dot` (inlined into `run_avx2`, compiled with AVX2 and FMA)
-        unsafe { x86::update_modes_avx2_inline(modes, d, c, v) }
-    }
+        #[cfg(target_arch = "x86_64")]
+        impl Width for $name {
+            #[inline(always)]
+            fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64 {
+                check_dot(a, b);
+                // SAFETY: a value of this type exists only on a CPU with these features
+                // (`run`); lengths checked above
+                unsafe { x86::$dot(a, b, plus) }
+            }
+            #[inline(always)]
+            fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
+                check_modes(modes, d, c);
+                // SAFETY: as in `dot` (inlined into `run`'s entry point compiled with them)
+                unsafe { x86::$modes(modes, d, c, v) }
+            }
+        }
+    };
 }
 
-/// AVX-512 (made only by [`run`] on a CPU that has it).
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy, Debug)]
-pub struct Avx512(());
-
-#[cfg(target_arch = "x86_64")]
-impl Width for Avx512 {
-    #[inline(always)]
-    fn dot(self, a: &[f64], b: &[f64], plus: &Partial) -> f64 {
-        check_dot(a, b);
-        // SAFETY: an Avx512 value exists only on a CPU with AVX-512F (`run`); lengths checked above
-        unsafe { x86::dot_avx512_inline(a, b, plus) }
-    }
-    #[inline(always)]
-    fn update_modes(self, modes: &mut [f64], d: &[f64], c: &[f64], v: f64) -> Partial {
-        check_modes(modes, d, c);
-        // SAFETY: as in `dot` (inlined into `run_avx512`, compiled with AVX-512F)
-        unsafe { x86::update_modes_avx512_inline(modes, d, c, v) }
-    }
-}
+x86_width!(
+    /// AVX2 with FMA (made only by [`run`] on a CPU that has both).
+    Avx2, dot_avx2, update_modes_avx2
+);
+x86_width!(
+    /// AVX-512 (made only by [`run`] on a CPU that has it).
+    Avx512, dot_avx512, update_modes_avx512
+);
 
 /// Work generic over the vector width, started by [`run`] (a closure cannot be generic).
 pub trait AtWidth {
@@ -617,9 +568,9 @@ mod tests {
             let plus: Partial = std::array::from_fn(|l| data(LANES, 5 + n as u64)[l]);
             let base = dot_base(&a, &b, &plus);
             for &w in &widths {
-                assert_eq!(dot(&a, &b, &plus, w).to_bits(), base.to_bits(), "dot, {n} values, {w:?}");
+                assert_eq!(w.dot(&a, &b, &plus).to_bits(), base.to_bits(), "dot, {n} values, {w:?}");
                 let mut m = a.clone();
-                let f = update_modes(&mut m, &d, &b, 0.37, w);
+                let f = w.update_modes(&mut m, &d, &b, 0.37);
                 assert!(f.iter().zip(&f0).all(|(x, y)| x.to_bits() == y.to_bits()), "update_modes partial sums, {n} modes, {w:?}");
                 assert!(m.iter().zip(&m0).all(|(x, y)| x.to_bits() == y.to_bits()), "update_modes modes, {n}, {w:?}");
             }
