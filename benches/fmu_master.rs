@@ -2,7 +2,7 @@
 //!
 //! `cargo bench --bench fmu_master` (1e6 communication steps per case; `-- --quick` 1e5).
 //!
-//! Builds, with gcc, the Reference FMUs' Feedthrough model (`benches/reference-fmus/`,
+//! Builds, with gcc, the Reference FMUs' Feedthrough model (`vendor/reference-fmus/`,
 //! BSD-2-Clause, vendored with its LICENSE) as `Feedthrough.so` and the C master
 //! `benches/c/master.c`, then runs the master on the cdylib of this crate and Feedthrough.so:
 //! both in one process, interleaved, the same loop (set x1, x2; set their derivatives; do
@@ -66,7 +66,7 @@ fn build() -> (PathBuf, PathBuf) {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("fmu_master");
     std::fs::create_dir_all(&dir).unwrap();
     let ft = dir.join("Feedthrough.so");
-    let rf = "reference-fmus";
+    let rf = "../vendor/reference-fmus";
     gcc(
         &[
             "-O2", "-shared", "-fPIC", "-DFMI_VERSION=2", "-DMODEL_IDENTIFIER=Feedthrough", "-DDISABLE_PREFIX",
