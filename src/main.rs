@@ -14,6 +14,7 @@
 //! but the fit does not reach the data's noise level (the warning on stderr says why).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use fractional_isolator::elementary::{arg, norm};
 use fractional_isolator::analysis::fit::{fit_with, parse_csv, FitOptions, FitReport, NoiseModel};
 use fractional_isolator::analysis::relaxation_estimate::{estimate, h_r_exact, k_r, k_v, Band, RelaxationEstimate};
 use fractional_isolator::analysis::spectrum::{log_grid_iter, pole_report, spectrum_at};
@@ -395,8 +396,8 @@ fn estimate_table(p: &Params, est: &RelaxationEstimate, fb: Band, fmt: Format, w
         let s = Complex64::new(0.0, 2.0 * PI * f);
         let mut r = vec![f];
         for z in [p.stiffness(s).k12, k_v(&pole, s), k_r(p, &pole, s), est.k_r_hat(s), est.k_hat(s)] {
-            r.push(z.norm() / k0);
-            r.push(z.arg().to_degrees());
+            r.push(norm(z) / k0);
+            r.push(arg(z).to_degrees());
         }
         t.row(&r)?;
     }

@@ -8,6 +8,7 @@
 //! parameters are heavily damped and there is no oscillatory pole on the principal sheet.
 
 use crate::params::{ParamError, Params};
+use crate::elementary::{arg, atan2, norm};
 use crate::tolerances::{
     NEWTON_ACCEPT_RESIDUAL, NEWTON_MAX_ITER, NEWTON_MIN_DAMPING, NEWTON_REL_TOL, NEWTON_STALL_RESIDUAL, ROOT_ARG_MARGIN, ROOT_CONTINUATION_MIN_STEP,
 };
@@ -77,9 +78,9 @@ impl Pole {
     pub fn damped_period(&self) -> f64 { 2.0 * PI / self.lambda.im }
     /// Phase of the K12 vibratory impulse response, Eq. 13-b: `theta = atan2(A, -B)`, so that
     /// `h_v(t) = 2 sqrt(A^2+B^2) e^{a t} sin(b t + theta)`.
-    pub fn theta(&self) -> f64 { self.res_k12.re.atan2(-self.res_k12.im) }
+    pub fn theta(&self) -> f64 { atan2(self.res_k12.re, -self.res_k12.im) }
     /// Damping ratio `-Re lambda / |lambda|`.
-    pub fn damping_ratio(&self) -> f64 { -self.lambda.re / self.lambda.norm() }
+    pub fn damping_ratio(&self) -> f64 { -self.lambda.re / norm(self.lambda) }
     /// Residue of K11 (= -res_p1sq).
     pub fn res_k11(&self) -> Complex64 { -self.res_p1sq }
     /// Residue of K22 (= -res_p2sq).
@@ -96,24 +97,24 @@ fn newton(p: &Params, mut s: Complex64) -> Result<Complex64, (Complex64, f64)> {
         let mut lam = 1.0;
         loop {
             let cand = s - lam * step;
-            if cand.im > 0.0 && (cand - s).norm() <= 0.5 * s.norm() && p.z(cand).norm() < z.norm() * (1.0 - ARMIJO * lam) + f64::MIN_POSITIVE {
+            if cand.im > 0.0 && norm(cand - s) <= 0.5 * norm(s) && norm(p.z(cand)) < norm(z) * (1.0 - ARMIJO * lam) + f64::MIN_POSITIVE {
                 s = cand;
                 break;
             }
             lam *= 0.5;
             if lam < NEWTON_MIN_DAMPING {
                 // accept a tiny step only if we are already at the root
-                if z.norm() <= NEWTON_STALL_RESIDUAL * scale { return Ok(s); }
-                return Err((s, z.norm() / scale));
+                if norm(z) <= NEWTON_STALL_RESIDUAL * scale { return Ok(s); }
+                return Err((s, norm(z) / scale));
             }
             step = ds;
         }
-        if (lam * ds).norm() <= NEWTON_REL_TOL * s.norm() {
-            let res = p.z(s).norm() / (p.m * s.norm_sqr() + p.k1 + p.k2);
+        if norm(lam * ds) <= NEWTON_REL_TOL * norm(s) {
+            let res = norm(p.z(s)) / (p.m * s.norm_sqr() + p.k1 + p.k2);
             if res < NEWTON_ACCEPT_RESIDUAL { return Ok(s); }
         }
     }
-    Err((s, p.z(s).norm() / scale))
+    Err((s, norm(p.z(s)) / scale))
 }
 
 impl Params {
@@ -143,7 +144,7 @@ impl Params {
             let tn = (t + dt).min(1.0);
             let q = Params { c1: self.c1 * tn, c2: self.c2 * tn, ..*self };
             match newton(&q, s) {
-                Ok(r) if r.arg() < PI * (1.0 - ROOT_ARG_MARGIN) && (r - s).norm() < 0.5 * s.norm() => {
+                Ok(r) if arg(r) < PI * (1.0 - ROOT_ARG_MARGIN) && norm(r - s) < 0.5 * norm(s) => {
                     s = r;
                     t = tn;
                     dt = (dt * 2.0).min(0.25);
@@ -152,14 +153,14 @@ impl Params {
                     dt *= 0.25;
                     if dt < ROOT_CONTINUATION_MIN_STEP {
                         // the root approaches the cut (arg -> pi) or vanishes from the sheet
-                        let res = q.z(s).norm() / (self.m * s.norm_sqr() + self.k1 + self.k2);
+                        let res = norm(q.z(s)) / (self.m * s.norm_sqr() + self.k1 + self.k2);
                         return Err(PoleError::NoConvergence { at: s, residual: res });
                     }
                 }
             }
         }
         if !(s.im > 0.0 && s.re <= 0.0) {
-            let res = self.z(s).norm() / (self.m * s.norm_sqr() + self.k1 + self.k2);
+            let res = norm(self.z(s)) / (self.m * s.norm_sqr() + self.k1 + self.k2);
             return Err(PoleError::NoConvergence { at: s, residual: res });
         }
         let dz = self.dz(s);
@@ -189,7 +190,7 @@ mod tests {
             (pole.lambda.re + 105.614131515).abs(),
             (pole.lambda.im - 3478.88560182).abs(),
             (pole.damped_period() * 1e3 - 1.80609).abs(),
-            p.z(pole.lambda).norm() / (p.m * pole.lambda.norm_sqr() + p.k1 + p.k2),
+            norm(p.z(pole.lambda)) / (p.m * pole.lambda.norm_sqr() + p.k1 + p.k2),
         ];
         eprintln!("pole vs model.md: |d re| {:.1e}, |d im| {:.1e}, |d period| {:.1e} ms; |Z|/scale {:.1e}", d[0], d[1], d[2], d[3]);
         // bounds: half a unit of the last digit model.md gives (measured 2.5e-10, 4.8e-10,
@@ -208,7 +209,7 @@ mod tests {
         // the root itself still exists and is a zero of Z in quadrant II
         let r = p.root().unwrap();
         assert!(r.lambda.re < 0.0 && r.lambda.im > 0.0);
-        let res = p.z(r.lambda).norm() / (p.m * r.lambda.norm_sqr() + p.k1 + p.k2);
+        let res = norm(p.z(r.lambda)) / (p.m * r.lambda.norm_sqr() + p.k1 + p.k2);
         eprintln!("heavily damped root: |Z|/scale {res:.1e}");
         assert!(res <= 1e-15, "{res:e}"); // measured 1.8e-16
     }
@@ -220,7 +221,7 @@ mod tests {
                 let p = Params { alpha1: a, alpha2: a * 0.5, c1: c, c2: 2.0 * c, ..Params::default() };
                 let r = p.root().unwrap();
                 let scale = p.m * r.lambda.norm_sqr() + p.k1 + p.k2;
-                let res = p.z(r.lambda).norm() / scale;
+                let res = norm(p.z(r.lambda)) / scale;
                 worst = worst.max(res);
                 assert!(res <= 1e-15, "a={a} c={c} {}: {res:e}", r.lambda);
                 assert!(r.lambda.im > 0.0 && r.lambda.re <= 0.0);

@@ -15,6 +15,7 @@ use crate::params::Params;
 use crate::tolerances::TALBOT_NODES;
 use num_complex::Complex64;
 use std::f64::consts::PI;
+use crate::elementary::{cos, exp, ln, sin};
 
 /// The exact ramp responses of one bushing at many times.
 #[derive(Debug, Clone)]
@@ -54,9 +55,9 @@ impl RampResponse {
     fn regular(rs: &[RampResponse], s: Complex64, out: &mut [[Complex64; 5]]) {
         let p = &rs[0].p;
         // s^a on the principal branch (the contour never meets the cut): one logarithm
-        let ls = s.ln();
-        let p1 = p.k1 + p.c1 * (p.alpha1 * ls).exp();
-        let p2 = p.k2 + p.c2 * (p.alpha2 * ls).exp();
+        let ls = ln(s);
+        let p1 = p.k1 + p.c1 * exp(p.alpha1 * ls);
+        let p2 = p.k2 + p.c2 * exp(p.alpha2 * ls);
         let ms2 = p.m * s * s;
         let base = 1.0 / ((ms2 + p1 + p2) * s);
         let kb = [-p1 * (ms2 + p2) * base, p1 * p2 * base, -p2 * (ms2 + p1) * base, p1 * base, p2 * base];
@@ -109,14 +110,14 @@ impl RampResponse {
         let mut g = vec![[Complex64::new(0.0, 0.0); 5]; rs.len()];
         // theta = 0: s = r, weight 1/2
         Self::regular(rs, Complex64::new(r, 0.0), &mut g);
-        let e0 = (r * t).exp();
+        let e0 = exp(r * t);
         let mut acc: Vec<[f64; 5]> = g.iter().map(|gi| gi.map(|x| 0.5 * e0 * x.re)).collect();
         for k in 1..m {
             let th = k as f64 * PI / m as f64;
-            let cot = th.cos() / th.sin();
+            let cot = cos(th) / sin(th);
             let s = Complex64::new(r * th * cot, r * th);
             let sigma = th + (th * cot - 1.0) * cot;
-            let w = (s * t).exp() * Complex64::new(1.0, sigma);
+            let w = exp(s * t) * Complex64::new(1.0, sigma);
             Self::regular(rs, s, &mut g);
             for (a, gi) in acc.iter_mut().zip(&g) {
                 for j in 0..5 {
@@ -127,7 +128,7 @@ impl RampResponse {
         rs.iter()
             .zip(acc)
             .map(|(resp, a)| {
-                let pole = 2.0 * (resp.lambda * t).exp();
+                let pole = 2.0 * exp(resp.lambda * t);
                 let mut out = [0.0; 5];
                 for j in 0..5 {
                     out[j] = a[j] * r / m as f64 + (resp.res[j] * pole).re;

@@ -34,6 +34,7 @@ use crate::tolerances::{
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use crate::elementary::{exp, ln, norm, powf};
 
 /// One term `amp e^{rate t}` of an [`Excitation`] (only its real part is the displacement).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,7 +96,7 @@ impl Excitation {
         if t < 0.0 {
             return self.x0;
         }
-        self.x0 + self.terms.iter().map(|e| (e.amp * (e.rate * t).exp()).re).sum::<f64>()
+        self.x0 + self.terms.iter().map(|e| (e.amp * exp(e.rate * t)).re).sum::<f64>()
     }
 
     /// `x'(t)`: 0 for t < 0, `Re sum amp rate e^{rate t}` for t >= 0 (right derivative at 0).
@@ -103,7 +104,7 @@ impl Excitation {
         if t < 0.0 {
             return 0.0;
         }
-        self.terms.iter().map(|e| (e.amp * e.rate * (e.rate * t).exp()).re).sum()
+        self.terms.iter().map(|e| (e.amp * e.rate * exp(e.rate * t)).re).sum()
     }
 
     /// Every number finite, else `Error::Input` naming the sleeve.
@@ -216,12 +217,12 @@ pub fn k12_cut_impulse_responses(p: &Params, ts: &[f64]) -> Result<Vec<f64>, Err
     if let Some(&t) = ts.iter().find(|t| !(t.is_finite() && **t > 0.0)) {
         return Err(Error::Input { name: "t", value: t, allowed: "finite t > 0 [s]" });
     }
-    let cut = CutQuadrature::new(p, p.root()?.lambda.norm());
+    let cut = CutQuadrature::new(p, norm(p.root()?.lambda));
     Ok(ts
         .iter()
         .map(|&t| {
-            let nodes: f64 = cut.l.iter().zip(&cut.w).zip(&cut.rho).map(|((l, w), rho)| w * rho[P1P2] * (-l * t).exp()).sum();
-            nodes + cut.low_coef[P1P2] * (-cut.l_min * t).exp()
+            let nodes: f64 = cut.l.iter().zip(&cut.w).zip(&cut.rho).map(|((l, w), rho)| w * rho[P1P2] * exp(-l * t)).sum();
+            nodes + cut.low_coef[P1P2] * exp(-cut.l_min * t)
         })
         .collect())
 }
@@ -236,8 +237,8 @@ const G2: usize = 4;
 /// The five proper transfer functions `[P1^2/Z, P1 P2/Z, P2^2/Z, P1/Z, P2/Z]` on the upper
 /// side of the cut, s = l e^{i pi} (s^a = l^a e^{i pi a}, s^2 = l^2).
 fn proper_on_cut(p: &Params, l: f64) -> [Complex64; 5] {
-    let p1 = p.k1 + p.c1 * Complex64::from_polar(l.powf(p.alpha1), PI * p.alpha1);
-    let p2 = p.k2 + p.c2 * Complex64::from_polar(l.powf(p.alpha2), PI * p.alpha2);
+    let p1 = p.k1 + p.c1 * Complex64::from_polar(powf(l, p.alpha1), PI * p.alpha1);
+    let p2 = p.k2 + p.c2 * Complex64::from_polar(powf(l, p.alpha2), PI * p.alpha2);
     let z = p.m * l * l + p1 + p2;
     [p1 * p1 / z, p1 * p2 / z, p2 * p2 / z, p1 / z, p2 / z]
 }
@@ -249,11 +250,11 @@ fn cut_densities(p: &Params, l: f64) -> [f64; 5] {
 
 /// Local power-law exponent of each density between l and l e^{d} (None if a sign changes).
 fn power_law_exponents(p: &Params, l: f64, d: f64) -> [Option<f64>; 5] {
-    let (a, b) = (cut_densities(p, l), cut_densities(p, l * d.exp()));
+    let (a, b) = (cut_densities(p, l), cut_densities(p, l * exp(d)));
     let mut out = [None; 5];
     for i in 0..5 {
         if a[i] != 0.0 && a[i].signum() == b[i].signum() {
-            out[i] = Some((b[i] / a[i]).ln() / d);
+            out[i] = Some(ln(b[i] / a[i]) / d);
         }
     }
     out
@@ -273,7 +274,7 @@ struct CutQuadrature {
 
 impl CutQuadrature {
     fn new(p: &Params, scale: f64) -> Self {
-        let (u0, u1) = ((REFERENCE_CUT_L_MIN_REL * scale).ln(), (REFERENCE_CUT_L_MAX_REL * scale).ln());
+        let (u0, u1) = (ln(REFERENCE_CUT_L_MIN_REL * scale), ln(REFERENCE_CUT_L_MAX_REL * scale));
         let panels = ((u1 - u0) / REFERENCE_CUT_PANEL_WIDTH).ceil() as usize;
         let h = (u1 - u0) / panels as f64;
         let (gx, gw) = gauss_legendre(REFERENCE_CUT_GAUSS_POINTS);
@@ -281,13 +282,13 @@ impl CutQuadrature {
         for k in 0..panels {
             let mid = u0 + (k as f64 + 0.5) * h;
             for (x, wx) in gx.iter().zip(&gw) {
-                let lk = (mid + 0.5 * h * x).exp();
+                let lk = exp(mid + 0.5 * h * x);
                 l.push(lk);
                 w.push(0.5 * h * wx * lk);
                 rho.push(cut_densities(p, lk));
             }
         }
-        let (l_min, l_max) = (u0.exp(), u1.exp());
+        let (l_min, l_max) = (exp(u0), exp(u1));
         let (rho_lo, rho_hi) = (cut_densities(p, l_min), cut_densities(p, l_max));
         let (beta_lo, beta_hi) = (power_law_exponents(p, l_min, 0.5), power_law_exponents(p, l_max, -0.5));
         let mut low_coef = [0.0; 5];
@@ -325,9 +326,9 @@ impl CutQuadrature {
 /// Equals `(e^{q t} - e^{p t})/(q - p)` (article Eq. 12 folded with the input).
 fn exp_convolution(q: Complex64, p: Complex64, t: f64) -> Complex64 {
     if q.re >= p.re {
-        t * (q * t).exp() * phi1((p - q) * t)
+        t * exp(q * t) * phi1((p - q) * t)
     } else {
-        t * (p * t).exp() * phi1((q - p) * t)
+        t * exp(p * t) * phi1((q - p) * t)
     }
 }
 
@@ -336,8 +337,8 @@ fn exp_convolution(q: Complex64, p: Complex64, t: f64) -> Complex64 {
 /// the stable [`exp_convolution`] form otherwise.
 fn cut_mode_convolution(l: f64, p: Complex64, ept: Complex64, t: f64) -> Complex64 {
     let lp = p + l;
-    if (lp * t).norm() >= REFERENCE_CUT_DIRECT_MIN {
-        (ept - (-l * t).exp()) / lp
+    if norm(lp * t) >= REFERENCE_CUT_DIRECT_MIN {
+        (ept - exp(-l * t)) / lp
     } else {
         t * ept * phi1(-lp * t)
     }
@@ -355,14 +356,14 @@ impl Oracle {
     fn new(p: &Params) -> Result<Self, Error> {
         let pole = p.root()?;
         let residues = [pole.res_p1sq, pole.res_k12, pole.res_p2sq, pole.res_g1, pole.res_g2];
-        let cut = CutQuadrature::new(p, pole.lambda.norm());
+        let cut = CutQuadrature::new(p, norm(pole.lambda));
         Ok(Oracle { p: *p, lambda: pole.lambda, residues, cut })
     }
 
     /// Responses of the five proper H to the input `e^{pt} H(t)`: residue part
     /// `R conv(lambda) + conj(R) conv(conj lambda)` plus the folded branch-cut integral.
     fn proper_responses(&self, p: Complex64, t: f64) -> [Complex64; 5] {
-        let ept = (p * t).exp();
+        let ept = exp(p * t);
         let mut out = self.cut.fold(p, ept, t);
         let c = exp_convolution(self.lambda, p, t);
         let cb = exp_convolution(self.lambda.conj(), p, t);
@@ -378,14 +379,14 @@ impl Oracle {
         let mut r = Response { f1, f2, y };
         for e in &x1.terms {
             let h = self.proper_responses(e.rate, t);
-            let elastic = p.k1 * (e.rate * t).exp();
+            let elastic = p.k1 * exp(e.rate * t);
             r.f1 += (e.amp * (h[P1SQ] - elastic)).re;
             r.f2 += (e.amp * h[P1P2]).re;
             r.y += (e.amp * h[G1]).re;
         }
         for e in &x2.terms {
             let h = self.proper_responses(e.rate, t);
-            let elastic = p.k2 * (e.rate * t).exp();
+            let elastic = p.k2 * exp(e.rate * t);
             r.f1 += (e.amp * h[P1P2]).re;
             r.f2 += (e.amp * (h[P2SQ] - elastic)).re;
             r.y += (e.amp * h[G2]).re;
@@ -410,10 +411,10 @@ fn fractional_force(c: f64, a: f64, terms: &[ExpTerm], t: f64) -> Result<f64, Er
         return Ok(0.0);
     }
     let b = 1.0 - a;
-    let pmax = terms.iter().map(|e| e.rate.norm()).fold(0.0, f64::max);
+    let pmax = terms.iter().map(|e| norm(e.rate)).fold(0.0, f64::max);
     if t == 0.0 {
         let jump: f64 = terms.iter().map(|e| e.amp.re).sum();
-        let scale: f64 = terms.iter().map(|e| e.amp.norm()).sum();
+        let scale: f64 = terms.iter().map(|e| norm(e.amp)).sum();
         if jump.abs() <= REFERENCE_JUMP_REL_TOL * scale {
             return Ok(0.0);
         }
@@ -432,19 +433,19 @@ fn fractional_force(c: f64, a: f64, terms: &[ExpTerm], t: f64) -> Result<f64, Er
         }
         s / gamma(b)
     };
-    Ok(c * t.powf(-a) * sum.re)
+    Ok(c * powf(t, -a) * sum.re)
 }
 
 /// `sum_n (sum_j amp_j p_j^n) t^n / Gamma(b+n)`, for `max |p_j| t <= 1/2`.
 fn moment_series(b: f64, terms: &[ExpTerm], t: f64) -> Complex64 {
     let mut powers: Vec<Complex64> = terms.iter().map(|e| e.amp).collect();
-    let scale: f64 = terms.iter().map(|e| e.amp.norm()).sum();
+    let scale: f64 = terms.iter().map(|e| norm(e.amp)).sum();
     let mut g = 1.0 / gamma(b);
     let mut sum = Complex64::new(0.0, 0.0);
     for n in 0..REFERENCE_MOMENT_SERIES_MAX_TERMS {
         let mu: Complex64 = powers.iter().sum();
         sum += mu * g;
-        let bound = powers.iter().map(|v| v.norm()).sum::<f64>() * g;
+        let bound = powers.iter().map(|v| norm(*v)).sum::<f64>() * g;
         if n > 0 && bound <= REFERENCE_MOMENT_SERIES_REL_TOL * scale {
             break;
         }
@@ -458,18 +459,19 @@ fn moment_series(b: f64, terms: &[ExpTerm], t: f64) -> Complex64 {
 
 #[cfg(test)]
 mod tests {
+    use crate::elementary::sin;
     use super::*;
     #[test]
     fn excitation_values() {
         let x = Excitation::step_like(0.1, 2.0, 0.5);
         assert_eq!(x.value(-1.0), 0.1);
         assert!((x.value(0.0) - 0.1).abs() < 1e-15);
-        assert!((x.value(0.5) - (0.1 + 2.0 * (1.0 - (-1.0f64).exp()))).abs() < 1e-14);
+        assert!((x.value(0.5) - (0.1 + 2.0 * (1.0 - exp(-1.0f64)))).abs() < 1e-14);
         assert!((x.derivative(0.0) - 4.0).abs() < 1e-14);
         let s = Excitation::sine(0.0, 1.0, 1.0, 0.3);
-        assert!((s.value(0.1) - (2.0 * PI * 0.1 + 0.3).sin()).abs() < 1e-15);
+        assert!((s.value(0.1) - sin(2.0 * PI * 0.1 + 0.3)).abs() < 1e-15);
         let d = Excitation::damped_sine(0.0, 1.0, 2.0, 3.0, 0.0).plus(Excitation::constant(1.0));
-        assert!((d.value(0.2) - (1.0 + (-0.6f64).exp() * (0.8 * PI).sin())).abs() < 1e-15);
+        assert!((d.value(0.2) - (1.0 + exp(-0.6f64) * sin(0.8 * PI))).abs() < 1e-15);
     }
     #[test]
     fn convolution_forms_agree() {
@@ -477,9 +479,9 @@ mod tests {
         let p = Complex64::new(0.0, 3455.8);
         let mut worst = 0.0f64;
         for &t in &[1e-6, 1e-3, 0.05] {
-            let direct = ((q * t).exp() - (p * t).exp()) / (q - p);
+            let direct = (exp(q * t) - exp(p * t)) / (q - p);
             for v in [exp_convolution(q, p, t), exp_convolution(p, q, t)] {
-                worst = worst.max((v - direct).norm() / direct.norm());
+                worst = worst.max(norm(v - direct) / norm(direct));
             }
         }
         // the direct form cancels: |q - p| t ~ 0.02 at t = 1e-6 costs ~eps / 0.02
@@ -489,9 +491,9 @@ mod tests {
         let mut worst = 0.0f64;
         for &l in &[1.0, 499.9999, 500.0, 500.1, 1e6] {
             let t = 0.01;
-            let ept = (p * t).exp();
+            let ept = exp(p * t);
             let want = exp_convolution(Complex64::new(-l, 0.0), p, t);
-            worst = worst.max((cut_mode_convolution(l, p, ept, t) - want).norm() / want.norm());
+            worst = worst.max(norm(cut_mode_convolution(l, p, ept, t) - want) / norm(want));
         }
         eprintln!("cut_mode_convolution vs exp_convolution: {worst:.1e}");
         assert!(worst <= 5e-15, "{worst:e}"); // measured 6.0e-16

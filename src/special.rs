@@ -22,6 +22,7 @@ use crate::tolerances::{
 };
 use num_complex::Complex64;
 use std::f64::consts::PI;
+use crate::elementary::{cos, exp, exp_m1, ln, norm, powf, sin};
 
 /// Modified Lentz: a denominator smaller than this is replaced by it (Press et al. 5.2;
 /// part of the algorithm, not a tolerance).
@@ -45,13 +46,13 @@ const LANCZOS: [f64; 9] = [
 /// ~1e-15. Poles (x = 0, -1, -2, ...) give an infinite or NaN value.
 pub fn gamma(x: f64) -> f64 {
     if x < 0.5 {
-        return PI / ((PI * x).sin() * gamma(1.0 - x));
+        return PI / (sin(PI * x) * gamma(1.0 - x));
     }
     let x = x - 1.0;
     let a = lanczos_sum(x);
     let t = x + LANCZOS_G + 0.5;
-    let half = t.powf(0.5 * (x + 0.5));
-    (2.0 * PI).sqrt() * half * (half * (-t).exp()) * a
+    let half = powf(t, 0.5 * (x + 0.5));
+    (2.0 * PI).sqrt() * half * (half * exp(-t)) * a
 }
 
 /// The Lanczos series `A_g(x) = c_0 + sum_{i>=1} c_i / (x + i)` of
@@ -67,25 +68,25 @@ fn lanczos_sum(x: f64) -> f64 {
 /// `ln Gamma(x)` for x > 0 (same Lanczos sum as [`gamma`]; no overflow for large x).
 pub fn ln_gamma(x: f64) -> f64 {
     if x < 0.5 {
-        return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
+        return ln(PI / sin(PI * x)) - ln_gamma(1.0 - x);
     }
     let x = x - 1.0;
     let t = x + LANCZOS_G + 0.5;
-    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + lanczos_sum(x).ln()
+    0.5 * ln(2.0 * PI) + (x + 0.5) * ln(t) - t + ln(lanczos_sum(x))
 }
 
 /// `e^z - 1` for complex z without cancellation near z = 0:
 /// `Re = expm1(x) cos y - 2 sin^2(y/2)`, `Im = e^x sin y` (z = x + i y).
 pub fn expm1(z: Complex64) -> Complex64 {
     let (x, y) = (z.re, z.im);
-    let s = (0.5 * y).sin();
-    Complex64::new(x.exp_m1() * y.cos() - 2.0 * s * s, x.exp() * y.sin())
+    let s = sin(0.5 * y);
+    Complex64::new(exp_m1(x) * cos(y) - 2.0 * s * s, exp(x) * sin(y))
 }
 
 /// `phi1(z) = (e^z - 1)/z`, `phi1(0) = 1` (the exponential-integrator function), accurate to
 /// a few ulps relative to |phi1| for every z (Taylor series for |z| < PHI1_TAYLOR_RADIUS, [`expm1`] else).
 pub fn phi1(z: Complex64) -> Complex64 {
-    if z.norm() < PHI1_TAYLOR_RADIUS {
+    if norm(z) < PHI1_TAYLOR_RADIUS {
         return Complex64::new(1.0, 0.0) + z * (0.5 + z / 6.0);
     }
     expm1(z) / z
@@ -104,7 +105,7 @@ pub fn hyp1f1_1(b: f64, z: Complex64) -> Result<Complex64, Error> {
         let v = if z.re.is_finite() { z.im } else { z.re };
         return Err(Error::Input { name: "z", value: v, allowed: "finite z in 1F1(1; b; z)" });
     }
-    let r = z.norm();
+    let r = norm(z);
     let near_negative_axis = z.re < 0.0 && z.im * z.im <= 2.0 * KUMMER_LOSS * (-z.re);
     Ok(if r <= SERIES_RADIUS {
         if z.re >= 0.0 { power_series(b, z) } else { kummer_series(b, z) }
@@ -124,7 +125,7 @@ fn power_series(b: f64, z: Complex64) -> Complex64 {
     for n in 0..MAX_TERMS {
         term = term * z / (b + n as f64);
         sum += term;
-        if term.norm() <= HYP1F1_SERIES_REL_TOL * sum.norm() && (n as f64) > z.norm() {
+        if norm(term) <= HYP1F1_SERIES_REL_TOL * norm(sum) && (n as f64) > norm(z) {
             break;
         }
     }
@@ -141,19 +142,19 @@ fn kummer_series(b: f64, z: Complex64) -> Complex64 {
         u = u * w / n as f64;
         let term = u / (b - 1.0 + n as f64);
         tail += term;
-        if term.norm() <= HYP1F1_SERIES_REL_TOL * tail.norm() && (n as f64) > w.norm() {
+        if norm(term) <= HYP1F1_SERIES_REL_TOL * norm(tail) && (n as f64) > norm(w) {
             break;
         }
     }
-    z.exp() * (1.0 + (b - 1.0) * tail)
+    exp(z) * (1.0 + (b - 1.0) * tail)
 }
 
 /// `Gamma(b) z^(1-b) e^z` on the principal branch: the exponential part of 1F1(1; b; z).
 fn exponential_part(b: f64, z: Complex64) -> Complex64 {
     if b == 1.0 {
-        return z.exp();
+        return exp(z);
     }
-    gamma(b) * (z.ln() * (1.0 - b) + z).exp()
+    gamma(b) * exp(ln(z) * (1.0 - b) + z)
 }
 
 /// Asymptotic algebraic part `-(b-1)/z sum_n (2-b)_n (-z)^(-n)` (DLMF 13.7.2, a = 1),
@@ -164,14 +165,14 @@ fn algebraic_part_asymptotic(b: f64, z: Complex64) -> Complex64 {
     let mut last = 1.0;
     for n in 0..MAX_TERMS {
         let next = term * (2.0 - b + n as f64) / (-z);
-        let size = next.norm();
+        let size = norm(next);
         if size >= last {
             break;
         }
         term = next;
         sum += term;
         last = size;
-        if size <= HYP1F1_SERIES_REL_TOL * sum.norm() {
+        if size <= HYP1F1_SERIES_REL_TOL * norm(sum) {
             break;
         }
     }
@@ -194,17 +195,17 @@ fn algebraic_part_cf(b: f64, z: Complex64) -> Complex64 {
         let an = -(i as f64) * (i as f64 - s);
         bb += 2.0;
         d = an * d + bb;
-        if d.norm() < LENTZ_TINY {
+        if norm(d) < LENTZ_TINY {
             d = tiny;
         }
         c = bb + an / c;
-        if c.norm() < LENTZ_TINY {
+        if norm(c) < LENTZ_TINY {
             c = tiny;
         }
         d = Complex64::new(1.0, 0.0) / d;
         let del = d * c;
         h *= del;
-        if (del - 1.0).norm() < HYP1F1_CF_REL_TOL {
+        if norm(del - 1.0) < HYP1F1_CF_REL_TOL {
             break;
         }
     }
@@ -218,7 +219,7 @@ pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut w = vec![0.0; n];
     let nf = n as f64;
     for i in 0..n.div_ceil(2) {
-        let mut r = (PI * (i as f64 + 0.75) / (nf + 0.5)).cos();
+        let mut r = cos(PI * (i as f64 + 0.75) / (nf + 0.5));
         let mut dp = 1.0;
         for _ in 0..100 {
             let (p, d) = legendre_and_derivative(n, r);
@@ -267,8 +268,8 @@ mod tests {
             let z = Complex64::new(re, im);
             let e = hyp1f1_1(1.0, z).unwrap();
             let f = hyp1f1_1(2.0, z).unwrap();
-            worst.0 = worst.0.max((e - z.exp()).norm() / z.exp().norm());
-            worst.1 = worst.1.max((f - phi1(z)).norm() / phi1(z).norm());
+            worst.0 = worst.0.max(norm(e - exp(z)) / norm(exp(z)));
+            worst.1 = worst.1.max(norm(f - phi1(z)) / norm(phi1(z)));
         }
         eprintln!("1F1(1; 1; z) vs e^z {:.1e}, 1F1(1; 2; z) vs phi1 {:.1e}", worst.0, worst.1);
         assert!(worst.0 <= 1e-14 && worst.1 <= 1e-14, "{worst:?}"); // measured 0 and 1.4e-15

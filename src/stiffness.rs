@@ -6,14 +6,15 @@
 
 use crate::params::Params;
 use num_complex::Complex64;
+use crate::elementary::{powf, to_polar};
 
 /// `s^a` on the principal branch (cut on the negative real axis); `0^a = 0`.
 pub fn cpow(s: Complex64, a: f64) -> Complex64 {
     if s == Complex64::new(0.0, 0.0) {
         return Complex64::new(0.0, 0.0);
     }
-    let (r, th) = s.to_polar();
-    Complex64::from_polar(r.powf(a), a * th)
+    let (r, th) = to_polar(s);
+    Complex64::from_polar(powf(r, a), a * th)
 }
 
 /// The four transfer functions at one value of s.
@@ -61,6 +62,7 @@ impl Params {
 
 #[cfg(test)]
 mod tests {
+    use crate::elementary::norm;
     use super::*;
     #[test]
     fn static_limit_is_k0() {
@@ -68,9 +70,9 @@ mod tests {
         let k = p.stiffness_hz(1e-30);
         // K = k0 + O(s^alpha): at 1e-30 Hz, |s|^0.15 c/k ~ 1e-5 (c/k = 0.1 s^alpha)
         let w = 2.0 * std::f64::consts::PI * 1e-30;
-        let expect = 0.1 * w.powf(p.alpha1);
+        let expect = 0.1 * powf(w, p.alpha1);
         for v in [k.k11, k.k12, k.k22] {
-            let d = (v / p.k0() - 1.0).norm();
+            let d = norm(v / p.k0() - 1.0);
             eprintln!("K(1e-30 Hz)/k0 - 1 = {d:.2e} (s^alpha c/k = {expect:.2e})");
             assert!(d <= 2.0 * expect, "{v}");
         }
@@ -81,11 +83,11 @@ mod tests {
         let s = Complex64::new(-3.0, 700.0);
         let k = p.stiffness(s);
         // K11 = P1 - P1^2/Z
-        let d = (k.k11 - (k.p1 - k.p1 * k.p1 / k.z)).norm() / k.k11.norm();
+        let d = norm(k.k11 - (k.p1 - k.p1 * k.p1 / k.z)) / norm(k.k11);
         // dz by central difference (truncation ~ h^2 |Z^(3)|/6, rounding ~ eps |Z| / h)
         let h = 1e-3;
         let num = (p.z(s + h) - p.z(s - h)) / (2.0 * h);
-        let dd = (num - p.dz(s)).norm() / p.dz(s).norm();
+        let dd = norm(num - p.dz(s)) / norm(p.dz(s));
         eprintln!("K11 identity {d:.1e}, dZ/ds vs central difference {dd:.1e}");
         assert!(d <= 1e-15, "{d:e}"); // measured 2.1e-16
         assert!(dd <= 1e-9, "{dd:e}"); // measured 3.0e-10

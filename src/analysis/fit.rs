@@ -56,6 +56,7 @@ use nalgebra::{storage::Owned, DMatrix, DVector, Dyn};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use crate::elementary::{arg, exp, ln, norm, powf, sin_cos, tan};
 
 /// rms residual below which a fit counts as exact (noise-free data fitted to rounding):
 /// no misfit warning, whatever the residuals' correlation.
@@ -106,7 +107,7 @@ impl Measurement {
             if c.len() != n {
                 return Err(AnalysisError::Data { line: 0, message: format!("column {} has {} values for {} frequencies", w.name(), c.len(), n) });
             }
-            if let Some(j) = c.iter().position(|v| !(v.re.is_finite() && v.im.is_finite()) || v.norm() == 0.0) {
+            if let Some(j) = c.iter().position(|v| !(v.re.is_finite() && v.im.is_finite()) || norm(*v) == 0.0) {
                 return Err(AnalysisError::Data { line: 0, message: format!("{} at row {}: stiffness must be finite and nonzero", w.name(), j + 1) });
             }
         }
@@ -151,7 +152,7 @@ impl Measurement {
         for j in 0..self.f_hz.len() {
             s += &format!("{:.17e}", self.f_hz[j]);
             for (_, c) in &self.columns {
-                s += &format!(",{:.17e},{:.17e}", c[j].norm(), c[j].arg().to_degrees());
+                s += &format!(",{:.17e},{:.17e}", norm(c[j]), arg(c[j]).to_degrees());
             }
             s.push('\n');
         }
@@ -225,14 +226,14 @@ pub fn parse_csv(text: &str) -> Result<Measurement, AnalysisError> {
 // ---------------------------------------------------------------- model and Jacobian
 
 fn to_theta(p: &Params) -> [f64; 7] {
-    let lg = |a: f64| (a / (1.0 - a)).ln();
-    [p.m.ln(), p.k1.ln(), p.k2.ln(), p.c1.ln(), p.c2.ln(), lg(p.alpha1), lg(p.alpha2)]
+    let lg = |a: f64| ln(a / (1.0 - a));
+    [ln(p.m), ln(p.k1), ln(p.k2), ln(p.c1), ln(p.c2), lg(p.alpha1), lg(p.alpha2)]
 }
 
 fn from_theta(t: &[f64]) -> Params {
     // the clamps keep every image valid (alpha strictly inside (0, 1), no overflow)
-    let sg = |x: f64| 1.0 / (1.0 + (-x.clamp(-30.0, 30.0)).exp());
-    let ex = |x: f64| x.clamp(-600.0, 600.0).exp();
+    let sg = |x: f64| 1.0 / (1.0 + exp(-x.clamp(-30.0, 30.0)));
+    let ex = |x: f64| exp(x.clamp(-600.0, 600.0));
     Params { m: ex(t[0]), k1: ex(t[1]), k2: ex(t[2]), c1: ex(t[3]), c2: ex(t[4]), alpha1: sg(t[5]), alpha2: sg(t[6]) }
 }
 
@@ -240,7 +241,7 @@ fn from_theta(t: &[f64]) -> Params {
 fn log_k_and_grad(p: &Params, s: Complex64, w: Which) -> (Complex64, [Complex64; 7]) {
     let z0 = Complex64::new(0.0, 0.0);
     let s2 = s * s;
-    let ls = s.ln();
+    let ls = ln(s);
     let sa1 = cpow(s, p.alpha1);
     let sa2 = cpow(s, p.alpha2);
     let p1 = p.k1 + p.c1 * sa1;
@@ -265,7 +266,7 @@ fn log_k_and_grad(p: &Params, s: Complex64, w: Which) -> (Complex64, [Complex64;
         Which::K11 => (p1, dp1, q2, dq2),
         Which::K22 => (p2, dp2, q1, dq1),
     };
-    let lnk = fa.ln() + fb.ln() - z.ln();
+    let lnk = ln(fa) + ln(fb) - ln(z);
     let chain = [p.m, p.k1, p.k2, p.c1, p.c2, p.alpha1 * (1.0 - p.alpha1), p.alpha2 * (1.0 - p.alpha2)];
     let mut g = [z0; 7];
     for i in 0..7 {
@@ -291,8 +292,8 @@ struct Problem<'a> {
 
 impl<'a> Problem<'a> {
     fn new(data: &'a Measurement, start: &Params, noise: NoiseModel) -> Self {
-        let ln_data = data.columns.iter().map(|(_, c)| c.iter().map(|v| v.ln()).collect()).collect();
-        let phase_w = data.columns.iter().map(|(_, c)| c.iter().map(|v| noise.phase_weight(v.arg())).collect()).collect();
+        let ln_data = data.columns.iter().map(|(_, c)| c.iter().map(|v| ln(*v)).collect()).collect();
+        let phase_w = data.columns.iter().map(|(_, c)| c.iter().map(|v| noise.phase_weight(arg(*v))).collect()).collect();
         Problem { data, ln_data, theta: DVector::from_row_slice(&to_theta(start)), prior: None, phase_w }
     }
     /// rms of the data residuals (no prior rows) at theta
@@ -371,14 +372,14 @@ pub fn start_values(data: &Measurement) -> Vec<Params> {
     let main = data.column(Which::K12).or(data.column(Which::K11)).or(data.column(Which::K22)).expect("validated: one column");
     let w0 = 2.0 * PI * f[0];
     let k_low = main[0];
-    let phi = k_low.arg().clamp(1e-4, 1.2);
+    let phi = arg(k_low).clamp(1e-4, 1.2);
     // peak of |K| (the first resonance), on any column
-    let jmax = (0..n).max_by(|&a, &b| main[a].norm().total_cmp(&main[b].norm())).unwrap_or(n - 1);
+    let jmax = (0..n).max_by(|&a, &b| norm(main[a]).total_cmp(&norm(main[b]))).unwrap_or(n - 1);
     let wr = if jmax + 1 == n { 2.0 * PI * f[n - 1] * 1.2 } else { 2.0 * PI * f[jmax] };
     // anti-resonance from a driving point: minimum of |K11| (w_a^2 = k2/m) or |K22| (k1/m)
     let anti = |w: Which| -> Option<f64> {
         let c = data.column(w)?;
-        let j = (0..n).filter(|&j| 2.0 * PI * f[j] < wr).min_by(|&a, &b| c[a].norm().total_cmp(&c[b].norm()))?;
+        let j = (0..n).filter(|&j| 2.0 * PI * f[j] < wr).min_by(|&a, &b| norm(c[a]).total_cmp(&norm(c[b])))?;
         if j == 0 || j + 1 >= n || 2.0 * PI * f[j] >= 0.95 * wr { None } else { Some(2.0 * PI * f[j]) }
     };
     let mut ratios: Vec<f64> = Vec::new(); // k1/k2
@@ -395,15 +396,15 @@ pub fn start_values(data: &Measurement) -> Vec<Params> {
     }
     let mut out = Vec::new();
     for &alpha in &[0.15, 0.3, 0.06, 0.5] {
-        let (sn, cs) = (0.5 * PI * alpha).sin_cos();
-        let tp = phi.tan();
+        let (sn, cs) = sin_cos(0.5 * PI * alpha);
+        let tp = tan(phi);
         let mut rwa = tp / (sn - tp * cs); // r w^alpha from tan(phi)
         if !(rwa.is_finite() && rwa > 0.0) {
             rwa = 0.1;
         }
-        let damp = Complex64::new(1.0 + rwa * cs, rwa * sn).norm();
-        let k0 = k_low.norm() / damp;
-        let r = rwa / w0.powf(alpha);
+        let damp = norm(Complex64::new(1.0 + rwa * cs, rwa * sn));
+        let k0 = norm(k_low) / damp;
+        let r = rwa / powf(w0, alpha);
         for &q in &ratios {
             let k2 = k0 * (1.0 + q) / q;
             let k1 = q * k2;
@@ -550,7 +551,7 @@ fn fit_law(ls: &[Complex64], v: &[Complex64], w: &[f64]) -> (f64, f64, f64, f64)
         let (mut a11, mut a12, mut a22, mut b1, mut b2, mut bb) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         for j in 0..v.len() {
             let u = inv[j] * w[j];
-            let t = (ls[j] * a).exp() * inv[j] * w[j];
+            let t = exp(ls[j] * a) * inv[j] * w[j];
             let y = w[j];
             a11 += u.norm_sqr();
             a12 += u.re * t.re + u.im * t.im;
@@ -629,7 +630,7 @@ fn algebraic_start(data: &Measurement) -> Option<Params> {
         _ => return None,
     };
     let s: Vec<Complex64> = data.f_hz.iter().map(|f| Complex64::new(0.0, 2.0 * PI * f)).collect();
-    let ls: Vec<Complex64> = s.iter().map(|x| x.ln()).collect();
+    let ls: Vec<Complex64> = s.iter().map(|x| ln(*x)).collect();
     let n = s.len();
     // q = P_other/m = s^2/r, r = (Kd - K12)/K12; relative error of q ~ noise/|r|
     let mut q = Vec::with_capacity(n);
@@ -637,33 +638,33 @@ fn algebraic_start(data: &Measurement) -> Option<Params> {
     for j in 0..n {
         let r = (kd[j] - k12[j]) / k12[j];
         q.push(s[j] * s[j] / r);
-        wq.push(r.norm() / (1.0 + r.norm()));
+        wq.push(norm(r) / (1.0 + norm(r)));
     }
-    if q.iter().any(|v| !(v.re.is_finite() && v.im.is_finite()) || v.norm() == 0.0) {
+    if q.iter().any(|v| !(v.re.is_finite() && v.im.is_finite()) || norm(*v) == 0.0) {
         return None;
     }
     let (kq, cq, aq, _) = fit_law(&ls, &q, &wq);
-    let k0e = k12[0].norm();
+    let k0e = norm(k12[0]);
     let cost_m = |lnm: f64| -> (f64, (f64, f64, f64)) {
-        let m = lnm.exp();
+        let m = exp(lnm);
         let mut p1 = Vec::with_capacity(n);
         let mut w = Vec::with_capacity(n);
         for j in 0..n {
-            let p2 = m * (kq + cq * (ls[j] * aq).exp());
+            let p2 = m * (kq + cq * exp(ls[j] * aq));
             let v = k12[j] * (m * s[j] * s[j] + p2) / (p2 - k12[j]);
-            if !(v.re.is_finite() && v.im.is_finite()) || v.norm() == 0.0 {
+            if !(v.re.is_finite() && v.im.is_finite()) || norm(v) == 0.0 {
                 return (f64::INFINITY, (0.0, 0.0, 0.0));
             }
             p1.push(v);
-            w.push(((p2 - k12[j]) / p2).norm().min(1.0));
+            w.push(norm((p2 - k12[j]) / p2).min(1.0));
         }
         let (k, c, a, cost) = fit_law(&ls, &p1, &w);
         (cost, (k, c, a))
     };
     // m > k0/kq (k2 = m kq > k0); scan ln m over three decades above that
-    let lo = (k0e / kq * 0.5).ln();
+    let lo = ln(k0e / kq * 0.5);
     let nm = 90;
-    let grid: Vec<f64> = (0..nm).map(|i| lo + (3.0 * 10f64.ln()) * i as f64 / (nm - 1) as f64).collect();
+    let grid: Vec<f64> = (0..nm).map(|i| lo + (3.0 * ln(10f64)) * i as f64 / (nm - 1) as f64).collect();
     let costs: Vec<f64> = grid.iter().map(|&x| cost_m(x).0).collect();
     let ib = (0..nm).min_by(|&a, &b| costs[a].total_cmp(&costs[b]))?;
     if !costs[ib].is_finite() {
@@ -671,7 +672,7 @@ fn algebraic_start(data: &Measurement) -> Option<Params> {
     }
     let lnm = golden_min(|x| cost_m(x).0, grid[ib.saturating_sub(1)], grid[(ib + 1).min(nm - 1)], 50);
     let (_, (k1, c1, a1)) = cost_m(lnm);
-    let m = lnm.exp();
+    let m = exp(lnm);
     let p = Params { m, k1, k2: m * kq, c1: c1.max(k1 * 1e-9), c2: (m * cq).max(m * kq * 1e-9), alpha1: a1, alpha2: aq };
     let p = if swap { p.swapped() } else { p };
     p.validate().ok().map(|_| p)
@@ -991,7 +992,7 @@ mod tests {
                     let mut b = th;
                     b[i] -= h;
                     let num = (log_k_and_grad(&from_theta(&a), s, w).0 - log_k_and_grad(&from_theta(&b), s, w).0) / (2.0 * h);
-                    assert!((num - g[i]).norm() < 1e-6 * (1.0 + g[i].norm()), "{w:?} f={f} i={i}: {num} vs {}", g[i]);
+                    assert!(norm(num - g[i]) < 1e-6 * (1.0 + norm(g[i])), "{w:?} f={f} i={i}: {num} vs {}", g[i]);
                 }
             }
         }

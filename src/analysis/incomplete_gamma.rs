@@ -22,6 +22,7 @@
 //! which returns `e^(-max(c,0) t) I(c, t)` and never overflows.
 
 use crate::tolerances::{IGAMMA_ASYMPTOTIC_MIN_X, IGAMMA_MAX_TERMS, IGAMMA_REL_TOL};
+use crate::elementary::{exp, ln, powf};
 
 pub use crate::special::{gamma, ln_gamma};
 
@@ -31,7 +32,7 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
     if x <= 0.0 {
         return (0.0, 1.0);
     }
-    let lnpref = a * x.ln() - x - ln_gamma(a);
+    let lnpref = a * ln(x) - x - ln_gamma(a);
     if x < a + 1.0 {
         // P = x^a e^-x / Gamma(a+1) * sum_k x^k / ((a+1)...(a+k)), positive terms
         let mut term = 1.0 / a;
@@ -45,7 +46,7 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
                 break;
             }
         }
-        let p = sum * lnpref.exp();
+        let p = sum * exp(lnpref);
         (p, 1.0 - p)
     } else {
         // Q by the modified Lentz continued fraction
@@ -72,7 +73,7 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
                 break;
             }
         }
-        let q = lnpref.exp() * h;
+        let q = exp(lnpref) * h;
         (1.0 - q, q)
     }
 }
@@ -94,7 +95,7 @@ pub fn scaled_growing(a: f64, x: f64) -> f64 {
                 break;
             }
         }
-        (a * x.ln() - x).exp() * sum
+        exp(a * ln(x) - x) * sum
     } else {
         // x^(a-1) sum_k (1-a)(2-a)...(k-a) x^-k (integration by parts; positive terms),
         // truncated at the smallest term
@@ -113,7 +114,7 @@ pub fn scaled_growing(a: f64, x: f64) -> f64 {
             term = nt;
             sum += term;
         }
-        x.powf(a - 1.0) * sum
+        powf(x, a - 1.0) * sum
     }
 }
 
@@ -121,7 +122,7 @@ pub fn scaled_growing(a: f64, x: f64) -> f64 {
 /// infinity only when `c t` exceeds ~700; use [`scaled_power_exp_integral`] then.
 pub fn power_exp_integral(eta: f64, c: f64, t: f64) -> f64 {
     let (v, shift) = scaled_power_exp_integral(eta, c, t);
-    v * shift.exp()
+    v * exp(shift)
 }
 
 /// `(v, shift)` with `I(c, t) = v e^shift`, `shift = max(c, 0) t`: never overflows.
@@ -130,19 +131,19 @@ pub fn scaled_power_exp_integral(eta: f64, c: f64, t: f64) -> (f64, f64) {
         return (0.0, 0.0);
     }
     if c == 0.0 {
-        return ((eta * t.ln()).exp() / eta, 0.0);
+        return (exp(eta * ln(t)) / eta, 0.0);
     }
     if c < 0.0 {
         let x = -c * t;
         let (p, _) = gamma_pq(eta, x);
         // (-c)^-eta Gamma(eta) P; for tiny x use the series form directly to avoid
         // (-c)^-eta overflow/underflow: P Gamma(eta) (-c)^-eta = t^eta * (P Gamma / x^eta)
-        let v = (ln_gamma(eta) - eta * (-c).ln()).exp() * p;
+        let v = exp(ln_gamma(eta) - eta * ln(-c)) * p;
         (v, 0.0)
     } else {
         let x = c * t;
         let g = scaled_growing(eta, x);
-        ((-eta * c.ln()).exp() * g, x)
+        (exp(-eta * ln(c)) * g, x)
     }
 }
 
@@ -162,11 +163,11 @@ mod tests {
         let eta = 0.3;
         let t = 0.02;
         let i0 = power_exp_integral(eta, 0.0, t);
-        let d0 = (i0 / (t.powf(eta) / eta) - 1.0).abs();
+        let d0 = (i0 / (powf(t, eta) / eta) - 1.0).abs();
         let ip = power_exp_integral(eta, 1e-9, t);
         let im = power_exp_integral(eta, -1e-9, t);
         // I(c) - I(0) = c t^(1+eta)/(1+eta) + O(c^2): the first-order term, both signs
-        let slope = t.powf(1.0 + eta) / (1.0 + eta);
+        let slope = powf(t, 1.0 + eta) / (1.0 + eta);
         let (dp, dm) = (((ip - i0) / (1e-9 * slope) - 1.0).abs(), ((i0 - im) / (1e-9 * slope) - 1.0).abs());
         eprintln!("I(0) vs t^eta/eta {d0:.1e}; (I(+-1e-9) - I(0)) / first-order term - 1: {dp:.1e} {dm:.1e}");
         assert!(d0 <= 1e-15, "{d0:e}");

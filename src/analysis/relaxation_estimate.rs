@@ -29,6 +29,7 @@ use nalgebra::{storage::Owned, DVector, Dyn, OMatrix, Vector2, U2};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use crate::elementary::{exp, ln, ln_1p, norm};
 
 /// A log-spaced frequency band `f_lo..f_hi` [Hz] with `n` points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -97,14 +98,14 @@ impl RelaxationEstimate {
     }
     /// `h_v(t) = 2 Re(R e^{lambda t})` (Eq. 12), t >= 0.
     pub fn h_v(&self, t: f64) -> f64 {
-        2.0 * (self.residue * (self.lambda * t).exp()).re
+        2.0 * (self.residue * exp(self.lambda * t)).re
     }
     /// `h_r_hat(t) = h20 t^(eta-1) e^(beta t) / Gamma(eta)` (Eq. 19), t > 0.
     pub fn h_r_hat(&self, t: f64) -> f64 {
         if t <= 0.0 {
             return f64::NAN;
         }
-        self.h20.signum() * ((self.h20.abs()).ln() + (self.eta - 1.0) * t.ln() + self.beta * t - ln_gamma(self.eta)).exp()
+        self.h20.signum() * exp(ln(self.h20.abs()) + (self.eta - 1.0) * ln(t) + self.beta * t - ln_gamma(self.eta))
     }
 }
 
@@ -117,10 +118,10 @@ const START_ETA: [f64; 7] = [0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5];
 const START_KEPT: usize = 6;
 
 fn log_mag_residuals(kr0: f64, w: &[f64], ln_kr: &[f64], lb: f64, eta: f64, out: &mut [f64]) {
-    let b = lb.exp(); // -beta
+    let b = exp(lb); // -beta
     for j in 0..w.len() {
         let q = w[j] / b;
-        out[j] = kr0.abs().ln() - 0.5 * eta * (q * q).ln_1p() - ln_kr[j];
+        out[j] = ln(kr0.abs()) - 0.5 * eta * ln_1p(q * q) - ln_kr[j];
     }
 }
 
@@ -137,7 +138,7 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     }
     let f = fit_band.frequencies()?;
     let w: Vec<f64> = f.iter().map(|f| 2.0 * PI * f).collect();
-    let ln_kr: Vec<f64> = w.iter().map(|&w| k_r(p, &pole, Complex64::new(0.0, w)).norm().ln()).collect();
+    let ln_kr: Vec<f64> = w.iter().map(|&w| ln(norm(k_r(p, &pole, Complex64::new(0.0, w))))).collect();
     let n = w.len();
     let mut res = vec![0.0; n];
     let lm = LevenbergMarquardt::new().with_ftol(ESTIMATE_FIT_TOL).with_xtol(ESTIMATE_FIT_TOL).with_gtol(ESTIMATE_FIT_TOL).with_patience(ESTIMATE_FIT_PATIENCE);
@@ -148,7 +149,7 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     // coarse grid of starts (the same as scripts/analysis_reference.py's): -beta log-spaced
     // over START_NEG_BETA, eta from START_ETA; LM from the START_KEPT best of them
     let mut starts = Vec::new();
-    let (lo, hi) = (START_NEG_BETA.0.ln(), START_NEG_BETA.1.ln());
+    let (lo, hi) = (ln(START_NEG_BETA.0), ln(START_NEG_BETA.1));
     for i in 0..=20 {
         let lb = lo + i as f64 * (hi - lo) / 20.0;
         for &eta in &START_ETA {
@@ -158,17 +159,17 @@ pub fn estimate(p: &Params, fit_band: Band, error_grid: Band) -> Result<Relaxati
     starts.sort_by(|a, b| a.2.total_cmp(&b.2));
     let mut best = (starts[0].0, starts[0].1, f64::INFINITY);
     for &(lb0, eta0, _) in starts.iter().take(START_KEPT) {
-        let problem = MagnitudeFit { kr0, w: &w, ln_kr: &ln_kr, theta: Vector2::new(lb0, eta0.ln()) };
+        let problem = MagnitudeFit { kr0, w: &w, ln_kr: &ln_kr, theta: Vector2::new(lb0, ln(eta0)) };
         let (fitted, _) = lm.minimize(problem);
-        let (lb, eta) = (fitted.theta[0], fitted.theta[1].exp());
+        let (lb, eta) = (fitted.theta[0], exp(fitted.theta[1]));
         let c = cost(lb, eta, &mut res);
         if c < best.2 {
             best = (lb, eta, c);
         }
     }
     let (lb, eta, c) = best;
-    let beta = -lb.exp();
-    let h20 = (lb * eta).exp() * kr0;
+    let beta = -exp(lb);
+    let h20 = exp(lb * eta) * kr0;
     let mut est = RelaxationEstimate {
         beta,
         eta,
@@ -230,17 +231,17 @@ impl LeastSquaresProblem<f64, Dyn, U2> for MagnitudeFit<'_> {
     }
     fn residuals(&self) -> Option<DVector<f64>> {
         let mut r = DVector::zeros(self.w.len());
-        self.residuals_at(self.theta[0], self.theta[1].exp(), r.as_mut_slice());
+        self.residuals_at(self.theta[0], exp(self.theta[1]), r.as_mut_slice());
         r.iter().all(|v| v.is_finite()).then_some(r)
     }
     fn jacobian(&self) -> Option<OMatrix<f64, Dyn, U2>> {
-        let (lb, eta) = (self.theta[0], self.theta[1].exp());
-        let b = lb.exp();
+        let (lb, eta) = (self.theta[0], exp(self.theta[1]));
+        let b = exp(lb);
         let mut jac = OMatrix::<f64, Dyn, U2>::zeros(self.w.len());
         for (j, &w) in self.w.iter().enumerate() {
             let q2 = (w / b) * (w / b);
             jac[(j, 0)] = eta * q2 / (1.0 + q2);
-            jac[(j, 1)] = -0.5 * eta * q2.ln_1p();
+            jac[(j, 1)] = -0.5 * eta * ln_1p(q2);
         }
         jac.iter().all(|v| v.is_finite()).then_some(jac)
     }

@@ -10,6 +10,7 @@ use crate::params::Params;
 use crate::poles::Pole;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
+use crate::elementary::{arg, exp, ln, norm};
 
 /// `n` log-spaced frequencies from `lo` to `hi` (inclusive). Errors unless
 /// `0 < lo <= hi` finite and `n >= 1` (`n = 1` requires `lo = hi`).
@@ -27,8 +28,8 @@ pub fn log_grid_iter(lo: f64, hi: f64, n: usize) -> Result<impl Iterator<Item = 
     if n == 0 || (n == 1 && hi != lo) {
         return Err(AnalysisError::BadArgument(format!("{n} points for {lo}..{hi} Hz: need n >= 2 (or n = 1 with f_lo = f_hi)")));
     }
-    let (a, b) = (lo.ln(), hi.ln());
-    Ok((0..n).map(move |j| if j == n - 1 { hi } else if j == 0 { lo } else { (a + (b - a) * j as f64 / (n - 1) as f64).exp() }))
+    let (a, b) = (ln(lo), ln(hi));
+    Ok((0..n).map(move |j| if j == n - 1 { hi } else if j == 0 { lo } else { exp(a + (b - a) * j as f64 / (n - 1) as f64) }))
 }
 
 /// One row of a spectrum.
@@ -70,12 +71,12 @@ pub fn spectrum_at(p: &Params, f: f64) -> Result<SpectrumRow, AnalysisError> {
     let k0 = p.k0();
     let row = |k11: Complex64, k12: Complex64, k22: Complex64| SpectrumRow {
         f_hz: f,
-        k11_norm: k11.norm() / k0,
-        k11_phase_deg: k11.arg().to_degrees(),
-        k12_norm: k12.norm() / k0,
-        k12_phase_deg: k12.arg().to_degrees(),
-        k22_norm: k22.norm() / k0,
-        k22_phase_deg: k22.arg().to_degrees(),
+        k11_norm: norm(k11) / k0,
+        k11_phase_deg: arg(k11).to_degrees(),
+        k12_norm: norm(k12) / k0,
+        k12_phase_deg: arg(k12).to_degrees(),
+        k22_norm: norm(k22) / k0,
+        k22_phase_deg: arg(k22).to_degrees(),
     };
     if f == 0.0 {
         let c = Complex64::new(k0, 0.0);
@@ -88,16 +89,16 @@ pub fn spectrum_at(p: &Params, f: f64) -> Result<SpectrumRow, AnalysisError> {
     }
     // logarithmic evaluation: every factor is finite, their quotient's norm is not
     let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
-    let ls = s.ln();
-    let p1 = p.k1 + p.c1 * (ls * p.alpha1).exp();
-    let p2 = p.k2 + p.c2 * (ls * p.alpha2).exp();
+    let ls = ln(s);
+    let p1 = p.k1 + p.c1 * exp(ls * p.alpha1);
+    let p2 = p.k2 + p.c2 * exp(ls * p.alpha2);
     let ms2 = Complex64::new(-p.m * (2.0 * std::f64::consts::PI * f).powi(2), 0.0);
-    let lz = (ms2 + p1 + p2).ln();
-    let (l1, l2) = (p1.ln(), p2.ln());
-    let lk = |l: Complex64| -> (f64, f64) { ((l.re - k0.ln()).exp(), l.im.to_degrees()) };
-    let (a11, b11) = lk(l1 + (ms2 + p2).ln() - lz);
+    let lz = ln(ms2 + p1 + p2);
+    let (l1, l2) = (ln(p1), ln(p2));
+    let lk = |l: Complex64| -> (f64, f64) { (exp(l.re - ln(k0)), l.im.to_degrees()) };
+    let (a11, b11) = lk(l1 + ln(ms2 + p2) - lz);
     let (a12, b12) = lk(l1 + l2 - lz);
-    let (a22, b22) = lk(l2 + (ms2 + p1).ln() - lz);
+    let (a22, b22) = lk(l2 + ln(ms2 + p1) - lz);
     let wrapped = |d: f64| (d + 180.0).rem_euclid(360.0) - 180.0;
     let r = SpectrumRow { f_hz: f, k11_norm: a11, k11_phase_deg: wrapped(b11), k12_norm: a12, k12_phase_deg: wrapped(b12), k22_norm: a22, k22_phase_deg: wrapped(b22) };
     if [r.k11_norm, r.k11_phase_deg, r.k12_norm, r.k12_phase_deg, r.k22_norm, r.k22_phase_deg].iter().all(|v| v.is_finite()) {

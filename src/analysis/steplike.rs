@@ -22,6 +22,7 @@ use super::relaxation_estimate::RelaxationEstimate;
 use super::AnalysisError;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
+use crate::elementary::{exp, exp_m1, norm, powf, sin, sin_cos};
 
 /// The step-like input of Eq. 20.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -46,15 +47,15 @@ impl StepLike {
     }
     /// `x(t) = X (1 - e^{-t/T})` for t >= 0, 0 before.
     pub fn value(&self, t: f64) -> f64 {
-        if t <= 0.0 { 0.0 } else { -self.x * (-t / self.t_const).exp_m1() }
+        if t <= 0.0 { 0.0 } else { -self.x * exp_m1(-t / self.t_const) }
     }
 }
 
 /// `e^z - 1` without cancellation for small |z|.
 fn cexpm1(z: Complex64) -> Complex64 {
-    let (s, c) = z.im.sin_cos();
-    let half = (0.5 * z.im).sin();
-    let em1 = z.re.exp_m1();
+    let (s, c) = sin_cos(z.im);
+    let half = sin(0.5 * z.im);
+    let em1 = exp_m1(z.re);
     // e^re (cos + i sin) - 1 = em1 cos + (cos - 1) + i e^re sin
     Complex64::new(em1 * c - 2.0 * half * half, (em1 + 1.0) * s)
 }
@@ -68,10 +69,10 @@ pub fn vibratory(est: &RelaxationEstimate, input: &StepLike, t: f64) -> f64 {
     let rt = 1.0 / input.t_const;
     let first = cexpm1(lam * t) / lam;
     let mu = lam + rt; // lambda + 1/T, never zero (Im lambda > 0)
-    let second = if (mu * t).norm() < 1.0 {
-        (-t * rt).exp() * cexpm1(mu * t) / mu
+    let second = if norm(mu * t) < 1.0 {
+        exp(-t * rt) * cexpm1(mu * t) / mu
     } else {
-        ((lam * t).exp() - (-t * rt).exp()) / mu
+        (exp(lam * t) - exp(-t * rt)) / mu
     };
     2.0 * input.x * (est.residue * (first - second)).re
 }
@@ -85,8 +86,8 @@ pub fn relaxation(est: &RelaxationEstimate, input: &StepLike, t: f64) -> f64 {
     let rt = 1.0 / input.t_const;
     let (i1, s1) = scaled_power_exp_integral(eta, est.beta, t); // s1 = 0 (beta < 0)
     let (i2, s2) = scaled_power_exp_integral(eta, est.beta + rt, t);
-    let bracket = i1 * s1.exp() - i2 * (s2 - t * rt).exp();
-    est.h20 * input.x * bracket / ln_gamma(eta).exp()
+    let bracket = i1 * exp(s1) - i2 * exp(s2 - t * rt);
+    est.h20 * input.x * bracket / exp(ln_gamma(eta))
 }
 
 /// Eq. 29 as printed, `h20 X t^eta e^{beta t} [E_{1,eta+1}(-beta t) - E_{1,eta+1}(-(beta+1/T) t)]`
@@ -99,7 +100,7 @@ pub fn relaxation_eq29_naive(est: &RelaxationEstimate, input: &StepLike, t: f64)
     let ml = |z: f64| {
         // E_{1,b}(z) = sum_j z^j / Gamma(j + b), b = eta + 1
         let mut sum = 0.0;
-        let mut term = 1.0 / ln_gamma(est.eta + 1.0).exp();
+        let mut term = 1.0 / exp(ln_gamma(est.eta + 1.0));
         for j in 0..500 {
             sum += term;
             term *= z / (est.eta + 1.0 + j as f64);
@@ -111,7 +112,7 @@ pub fn relaxation_eq29_naive(est: &RelaxationEstimate, input: &StepLike, t: f64)
     };
     let z1 = -est.beta * t;
     let z2 = -(est.beta + 1.0 / input.t_const) * t;
-    est.h20 * input.x * t.powf(est.eta) * (est.beta * t).exp() * (ml(z1) - ml(z2))
+    est.h20 * input.x * powf(t, est.eta) * exp(est.beta * t) * (ml(z1) - ml(z2))
 }
 
 /// One sample of the step-like response.

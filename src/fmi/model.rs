@@ -9,6 +9,7 @@ use crate::error::Error;
 use crate::stepper::{Input, Isolator, Memory, Outputs, Settings, MAX_HORIZON_STEPS};
 use crate::tolerances::FMI_TIME_REL_TOL;
 use serde::{Deserialize, Serialize};
+use crate::elementary::{log10, powf};
 
 /// An error of an FMI call: the text to log and whether the instance must enter the Error
 /// state (internal failures) or stays as it was (rejected arguments: nothing was changed).
@@ -874,7 +875,7 @@ impl Model {
 /// `x > 0` rounded up to 3 significant digits (a suggested value that works when printed
 /// with `{:.3e}`).
 fn round_up(x: f64) -> f64 {
-    let e = 10f64.powf(x.log10().floor() - 2.0);
+    let e = powf(10f64, log10(x).floor() - 2.0);
     (x / e).ceil() * e
 }
 

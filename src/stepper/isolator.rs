@@ -47,6 +47,7 @@ use crate::params::Params;
 use crate::tolerances::{GRID_SNAP, GRID_SNAP_MAX, GRID_SNAP_TIME_REL};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
+use crate::elementary::{exp, exp_m1, powf};
 
 /// Order of the BDF formula behind the convolution quadrature of `D^alpha`.
 ///
@@ -165,7 +166,7 @@ impl Settings {
         let d_nyq = |a: f64| -> f64 {
             super::weights::bdf_polynomial(bdf_order(a)).iter().enumerate().map(|(i, c)| if i % 2 == 0 { *c } else { -*c }).sum()
         };
-        h * h * (p.k1 + p.k2 + p.c1 * (d_nyq(p.alpha1) / h).powf(p.alpha1) + p.c2 * (d_nyq(p.alpha2) / h).powf(p.alpha2)) / p.m
+        h * h * (p.k1 + p.k2 + p.c1 * powf(d_nyq(p.alpha1) / h, p.alpha1) + p.c2 * powf(d_nyq(p.alpha2) / h, p.alpha2)) / p.m
     }
 
     /// Number of internal steps per `max_step`: the smallest `q` with
@@ -256,8 +257,8 @@ impl ElementKernel {
         rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
         let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
         let modes = far_modes(a, order, RECENT, horizon);
-        let far_c: Vec<f64> = modes.iter().map(|m| m.c * (-(RECENT as f64 + 1.0) * m.x).exp()).collect();
-        let far_d: Vec<f64> = modes.iter().map(|m| -(-m.x).exp_m1()).collect();
+        let far_c: Vec<f64> = modes.iter().map(|m| m.c * exp(-(RECENT as f64 + 1.0) * m.x)).collect();
+        let far_d: Vec<f64> = modes.iter().map(|m| -exp_m1(-m.x)).collect();
         // padded to whole vector lanes with inert modes (N = v each step, weight 0)
         let (far_c, far_d) = (Aligned::padded(&far_c, 0.0), Aligned::padded(&far_d, 1.0));
         let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
@@ -290,7 +291,7 @@ fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
         .map(|n| {
             sa += w[n - 1];
             sb += (n - 1) as f64 * w[n - 1];
-            (n as f64).powf(1.0 - a) / g - (n as f64 * sa - sb)
+            powf(n as f64, 1.0 - a) / g - (n as f64 * sa - sb)
         })
         .collect()
 }
@@ -300,7 +301,7 @@ fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
 /// minus Numerov's weighted accelerations.
 fn numerov_residual(n: u64, b: f64) -> f64 {
     let n = n as f64;
-    let pw = |x: f64, e: f64| if x > 0.0 { x.powf(e) } else { 0.0 };
+    let pw = |x: f64, e: f64| if x > 0.0 { powf(x, e) } else { 0.0 };
     let d = (b + 1.0) * (b + 2.0);
     let exact = (pw(n, b + 2.0) - 2.0 * pw(n - 1.0, b + 2.0) + pw(n - 2.0, b + 2.0)) / d;
     let numerov = (pw(n, b) + 10.0 * pw(n - 1.0, b) + pw(n - 2.0, b)) / 12.0;
@@ -1034,7 +1035,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     if !(st.h.is_finite() && st.h <= hb * (1.0 + 1e-12) && st.h >= 0.5 * hb * (1.0 - 1e-12)) {
         return Err(bad_state("state.h", st.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
     }
-    st.ch = [p.c1 * st.h.powf(-p.alpha1), p.c2 * st.h.powf(-p.alpha2)];
+    st.ch = [p.c1 * powf(st.h, -p.alpha1), p.c2 * powf(st.h, -p.alpha2)];
     // finite, and far enough from overflow that the next step stays finite
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
     let out = |o: &Outputs| [o.f1, o.f2, o.y];
@@ -1255,7 +1256,7 @@ impl Isolator {
             start_slope: [0.0; 2],
             start_higher: [[0.0; 2]; 2],
             open_jumps: OpenJumps::None,
-            ch: [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)],
+            ch: [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)],
             n: 0,
             t: t0,
             x_now: [x1, x2],
@@ -2331,12 +2332,12 @@ impl Isolator {
                 let r = o[2];
                 let shape = |k: f64, ch: f64, a: f64| {
                     let fr = ch / gamma(2.0 - a);
-                    (k * s + fr * s.powf(1.0 - a)) / (k + fr)
+                    (k * s + fr * powf(s, 1.0 - a)) / (k + fr)
                 };
                 Outputs {
                     f1: r.f1 + (next.f1 - r.f1) * shape(p.k1, self.st.ch[0], p.alpha1),
                     f2: r.f2 + (next.f2 - r.f2) * shape(p.k2, self.st.ch[1], p.alpha2),
-                    y: r.y + (next.y - r.y) * s.powf(3.0 - p.alpha1.max(p.alpha2)),
+                    y: r.y + (next.y - r.y) * powf(s, 3.0 - p.alpha1.max(p.alpha2)),
                 }
             }
             1 | 2 => {
@@ -2358,7 +2359,7 @@ impl Isolator {
                 let k = pts.len();
                 let base = pts[0];
                 let fit = |g: fn(&Outputs) -> f64, a: f64| {
-                    let basis = |t: f64| [t, t.powf(1.0 - a), t * t];
+                    let basis = |t: f64| [t, powf(t, 1.0 - a), t * t];
                     let m = n + 1; // unknowns: n = 1 -> A, B; n = 2 -> A, B, C
                     let mut mat = [[0.0; 4]; 3];
                     for (r, row) in mat.iter_mut().enumerate().take(m) {
@@ -2397,7 +2398,7 @@ impl Isolator {
         let mut terms = [[1.0, 0.0], [1.0 - p.alpha1, 0.0], [1.0 - p.alpha2, 0.0]];
         for (i, (k, c, a)) in [(p.k1, p.c1, p.alpha1), (p.k2, p.c2, p.alpha2)].into_iter().enumerate() {
             terms[0][1] += dx[i] * k * h;
-            terms[i + 1][1] += dx[i] * c * h.powf(1.0 - a) / gamma(2.0 - a);
+            terms[i + 1][1] += dx[i] * c * powf(h, 1.0 - a) / gamma(2.0 - a);
         }
         let den: f64 = terms.iter().map(|t| t[1]).sum();
         // the shape needs coefficients of one sign (slopes of opposite sign on the two inputs
@@ -2421,7 +2422,7 @@ impl Isolator {
     /// `R_n(b)` = Numerov's residual on `y = t^{b+2}/((b+1)(b+2))`.
     fn start_weight(&self, level: u64) -> f64 {
         let n = level as f64;
-        let pw = |x: f64, e: f64| if x > 0.0 { x.powf(e) } else { 0.0 };
+        let pw = |x: f64, e: f64| if x > 0.0 { powf(x, e) } else { 0.0 };
         self.st
             .start_shape
             .iter()
@@ -2475,7 +2476,7 @@ impl Isolator {
     fn set_grid(&mut self, h: f64) {
         let p = &self.st.params;
         self.st.h = h;
-        self.st.ch = [p.c1 * h.powf(-p.alpha1), p.c2 * h.powf(-p.alpha2)];
+        self.st.ch = [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)];
         self.late = self.late_level();
     }
 
@@ -2738,6 +2739,7 @@ impl Isolator {
 
 #[cfg(test)]
 mod tests {
+    use crate::elementary::{cos, sin};
     use super::*;
 
     /// The compressed history against the full sum with the same exact weights over 1e6
@@ -2751,7 +2753,7 @@ mod tests {
             let w = crate::stepper::weights::weights(a, bdf_order(a), n_total);
             let sig = |n: usize| {
                 let t = n as f64 * 1e-5;
-                (1.0 - (-t / 2e-3).exp()) + 0.3 * (2.0 * std::f64::consts::PI * 550.0 * t).sin() + 0.1 * (t / 3.0).sin()
+                (1.0 - exp(-t / 2e-3)) + 0.3 * sin(2.0 * std::f64::consts::PI * 550.0 * t) + 0.1 * sin(t / 3.0)
             };
             let v: Vec<f64> = (0..=n_total).map(sig).collect();
             let mut worst: f64 = 0.0;
@@ -2781,7 +2783,7 @@ mod tests {
         let p = Params::default();
         let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
         let w = 2.0 * std::f64::consts::PI * 550.0;
-        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 1e-4 * (0.3 * w * t).sin()], dx: [2e-4 * w * (w * t).cos(), 0.3e-4 * w * (0.3 * w * t).cos()], ..Input::default() };
+        let inp = |t: f64| Input { x: [2e-4 * sin(w * t), 1e-4 * sin(0.3 * w * t)], dx: [2e-4 * w * cos(w * t), 0.3e-4 * w * cos(0.3 * w * t)], ..Input::default() };
         let check = |iso: &Isolator, what: &str| {
             let jac = iso.feedthrough();
             let x = iso.st.x_now;
@@ -2823,7 +2825,7 @@ mod tests {
         let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
         let h = 1e-5;
         let tk = 50.0 * h;
-        let part = |t: f64, a: f64, tc: f64| if t >= 0.0 { (a * (1.0 - (-t / tc).exp()), a / tc * (-t / tc).exp()) } else { (0.0, 0.0) };
+        let part = |t: f64, a: f64, tc: f64| if t >= 0.0 { (a * (1.0 - exp(-t / tc)), a / tc * exp(-t / tc)) } else { (0.0, 0.0) };
         let x = |t: f64| part(t, 1e-3, 1e-3).0 + part(t - tk, 5e-4, 1e-3).0;
         let dx = |t: f64| part(t, 1e-3, 1e-3).1 + part(t - tk, 5e-4, 1e-3).1;
         let fd = |f: &dyn Fn([f64; 2]) -> Outputs, x0: [f64; 2], j: usize| {
@@ -2869,7 +2871,7 @@ mod tests {
     fn output_derivatives_match_differences_in_time() {
         let p = Params::default();
         let w = 2.0 * std::f64::consts::PI * 550.0;
-        let inp = |t: f64| Input { x: [2e-4 * (w * t).sin(), 0.0], dx: [2e-4 * w * (w * t).cos(), 0.0], ..Input::default() };
+        let inp = |t: f64| Input { x: [2e-4 * sin(w * t), 0.0], dx: [2e-4 * w * cos(w * t), 0.0], ..Input::default() };
         let h = 1e-5;
         let mut iso = Isolator::new(&p, &Settings::default(), 0.0, 0.0, 0.0).unwrap();
         let mut outs = vec![iso.outputs()];

@@ -20,6 +20,7 @@
 use crate::tolerances::{SOE_GAUSS_CUT, SOE_GAUSS_NODES, SOE_HIGH_EXPONENT, SOE_LOW_CUT, SOE_STEP_LN};
 use nalgebra::{DMatrix, SymmetricEigen};
 use std::f64::consts::PI;
+use crate::elementary::{exp, exp_m1, ln, powf, sin};
 
 /// One decaying mode of the far-history kernel.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,23 +105,23 @@ pub fn compress_slow_modes(modes: Vec<Mode>, horizon: f64) -> Vec<Mode> {
 /// The trapezoid rule's modes for `recent < j <= horizon` (module doc), fastest first, and
 /// the one mode that stands for the nodes below the last.
 pub fn trapezoid_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec<Mode> {
-    let g0 = -(PI * a).sin() / PI;
-    let g = |x: f64| g0 * x.exp_m1().powf(a) * q_factor(order, x.exp()).powf(a);
+    let g0 = -sin(PI * a) / PI;
+    let g = |x: f64| g0 * powf(exp_m1(x), a) * powf(q_factor(order, exp(x)), a);
     let eta = SOE_STEP_LN;
     let x_hi = SOE_HIGH_EXPONENT / (recent as f64 + 1.0);
     let x_lo = SOE_LOW_CUT / horizon.max(recent as f64 + 2.0);
-    let s_hi = x_hi.ln();
-    let m_last = ((s_hi - x_lo.ln()) / eta).ceil() as usize;
+    let s_hi = ln(x_hi);
+    let m_last = ((s_hi - ln(x_lo)) / eta).ceil() as usize;
     let mut modes = Vec::with_capacity(m_last + 2);
     for m in 0..=m_last {
-        let x = (s_hi - m as f64 * eta).exp();
+        let x = exp(s_hi - m as f64 * eta);
         modes.push(Mode { x, c: eta * x * g(x) });
     }
     // tail of the trapezoid sum below the last node: sum_{m>M} eta g0 x_m^{1+a} e^{-j x_m}
     // ~ T0 (1 - j x*) with T_p = eta g0 x_M^{p+a} / (e^{(p+a) eta} - 1)
-    let xm = (s_hi - m_last as f64 * eta).exp();
-    let t0 = eta * g0 * xm.powf(1.0 + a) / ((1.0 + a) * eta).exp_m1();
-    let t1 = eta * g0 * xm.powf(2.0 + a) / ((2.0 + a) * eta).exp_m1();
+    let xm = exp(s_hi - m_last as f64 * eta);
+    let t0 = eta * g0 * powf(xm, 1.0 + a) / exp_m1((1.0 + a) * eta);
+    let t1 = eta * g0 * powf(xm, 2.0 + a) / exp_m1((2.0 + a) * eta);
     // for orders so small that the tail underflows (a = 5e-324: t0 = t1 = 0) the tail mode is
     // inert instead of 0/0
     if t0 != 0.0 && (t1 / t0).is_finite() && t1 / t0 > 0.0 {
@@ -143,7 +144,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         let mut j = recent + 1;
         while j <= nmax {
-            let approx: f64 = modes.iter().map(|m| m.c * (-(j as f64) * m.x).exp()).sum();
+            let approx: f64 = modes.iter().map(|m| m.c * exp(-(j as f64) * m.x)).sum();
             worst = worst.max(((approx - w[j]) / w[j]).abs());
             j += 1 + j / 50;
         }
@@ -160,7 +161,7 @@ mod tests {
                 let comp = far_modes(a, p, RECENT, horizon);
                 assert!(comp.len() + 8 <= full.len(), "horizon {horizon}: {} -> {} modes", full.len(), comp.len());
                 assert!(comp.iter().all(|m| m.x > 0.0 && m.c < 0.0));
-                let sum = |ms: &[Mode], j: f64| ms.iter().map(|m| m.c * (-j * m.x).exp()).sum::<f64>();
+                let sum = |ms: &[Mode], j: f64| ms.iter().map(|m| m.c * exp(-j * m.x)).sum::<f64>();
                 let mut worst: f64 = 0.0;
                 let mut j = RECENT as f64 + 1.0;
                 while j <= horizon {

@@ -9,6 +9,7 @@
 //! t0; level 1 only knows v_1 and gets `W_1 = E_1(1)` (exact for t).
 
 use crate::special::gamma;
+use crate::elementary::powf;
 
 /// `(W_{n,1}, W_{n,2})` for n = 1..=len (index n-1) from the CQ weights `w` (len <= w.len()).
 pub fn starting_weights(w: &[f64], a: f64, len: usize) -> Vec<[f64; 2]> {
@@ -25,8 +26,8 @@ pub fn starting_weights(w: &[f64], a: f64, len: usize) -> Vec<[f64; 2]> {
         let nf = n as f64;
         let s1 = nf * sa - sb;
         let s2 = nf * nf * sa - 2.0 * nf * sb + sc;
-        let e1 = c1 * nf.powf(1.0 - a) - s1;
-        let e2 = c2 * nf.powf(2.0 - a) - s2;
+        let e1 = c1 * powf(nf, 1.0 - a) - s1;
+        let e2 = c2 * powf(nf, 2.0 - a) - s2;
         corr.push(if n == 1 { [e1, 0.0] } else { [2.0 * e1 - e2, 0.5 * (e2 - e1)] });
     }
     corr
@@ -45,10 +46,10 @@ mod tests {
             let corr = starting_weights(&w, a, 300);
             for q in [1.0f64, 2.0] {
                 for n in 2..=300usize {
-                    let cq: f64 = (0..n).map(|m| w[m] * ((n - m) as f64).powf(q)).sum();
+                    let cq: f64 = (0..n).map(|m| w[m] * powf((n - m) as f64, q)).sum();
                     let [w1, w2] = corr[n - 1];
-                    let got = cq + w1 * 1.0 + w2 * 2f64.powf(q);
-                    let exact = gamma(q + 1.0) / gamma(q + 1.0 - a) * (n as f64).powf(q - a);
+                    let got = cq + w1 * 1.0 + w2 * powf(2f64, q);
+                    let exact = gamma(q + 1.0) / gamma(q + 1.0 - a) * powf(n as f64, q - a);
                     assert!((got - exact).abs() <= 1e-9 * exact, "a={a} q={q} n={n}: {got} vs {exact}");
                 }
             }

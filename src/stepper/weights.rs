@@ -9,6 +9,7 @@
 //! `f_0 = p_0^a`, `f_n = 1/(n p_0) sum_{k=1}^{min(n,p)} ((a+1) k - n) p_k f_{n-k}`.
 
 /// Coefficients `p_0..p_p` of `delta_p(zeta)` in powers of zeta.
+use crate::elementary::powf;
 pub fn bdf_polynomial(order: usize) -> Vec<f64> {
     // sum_{k=1}^{p} (1 - zeta)^k / k, expanded with binomials
     let mut c = vec![0.0; order + 1];
@@ -35,7 +36,7 @@ pub struct WeightRecursion {
 impl WeightRecursion {
     pub fn new(a: f64, order: usize) -> Self {
         let poly = bdf_polynomial(order);
-        let w0 = poly[0].powf(a);
+        let w0 = powf(poly[0], a);
         WeightRecursion { a, poly, w: vec![w0] }
     }
     /// Extends the table to hold omega_0..=omega_n.
@@ -90,7 +91,7 @@ mod tests {
         let (a, n) = (0.5, 200_000usize);
         let w = weights(a, 3, n);
         let s: f64 = w.iter().sum();
-        let expected = (n as f64).powf(-a) / crate::special::gamma(1.0 - a);
+        let expected = powf(n as f64, -a) / crate::special::gamma(1.0 - a);
         assert!(((s - expected) / expected).abs() < 1e-4, "{s} vs {expected}");
     }
 }
