@@ -553,70 +553,6 @@ impl AtWidth for Advance<'_> {
     }
 }
 
-/// The serializable part of an [`Isolator`].
-#[derive(Debug, PartialEq, Serialize, Deserialize)]
-pub struct IsolatorState {
-    params: Params,
-    settings: Settings,
-    t0: f64,
-    /// internal grid step h (<= max_step; fixed by the first communication step, see `step_to`)
-    h: f64,
-    /// `c_i h^{-a_i}`
-    ch: [f64; 2],
-    /// shape of the acceleration just after t0 (`start_shape`)
-    start_shape: [[f64; 2]; 3],
-    /// f at level 1
-    f_first: f64,
-    /// internal steps per max_step (`Settings::substeps`)
-    substeps: u64,
-    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
-    start_line: [f64; 2],
-    /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
-    start_slope: [f64; 2],
-    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenJumps`])
-    #[serde(default)]
-    start_higher: Higher,
-    /// the kink (or t0) whose higher jumps await the master's next sample
-    #[serde(default)]
-    open_jumps: OpenJumps,
-    /// committed grid levels
-    n: u64,
-    /// current time (t0 + n h + offset, as the caller's communication points give it)
-    t: f64,
-    /// inputs at the current time, and the inputs the current outputs were computed with
-    x_now: [f64; 2],
-    /// u_i(t0) = y0 - x_i(t0)
-    u0: [f64; 2],
-    /// y_n, y_{n-1}
-    y: [f64; 2],
-    /// f_n, f_{n-1} (total force F1 + F2 on the mass, per level)
-    f: [f64; 2],
-    /// outputs at levels n-2, n-1, n
-    outs: [Outputs; 3],
-    /// outputs at the current time
-    cur: Outputs,
-    /// the level at the current time when that is a grid node, solved with the inputs
-    /// continued along their derivatives; committed at the next step with the inputs the
-    /// master gives for this instant (re-solved if they differ)
-    pending: Option<Level>,
-    /// when the current time lies between grid nodes: the provisional level n+1 (solved with
-    /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
-    /// current time between nodes n and n+1; the current outputs are its dense output
-    between: Option<(Level, f64)>,
-    /// the last communication interval when it holds several internal levels: corrected to
-    /// the master's next sample by [`Isolator::correct_interval`]
-    interval: Option<Interval>,
-    /// the sample the current communication step started with, and its start time
-    last_input: Option<(f64, Input)>,
-    /// kinks of the inputs being corrected
-    kinks: [Kink; MAX_KINKS],
-    /// the slope jumps the input model had at the last node (kink or not)
-    prev_jump: Option<[f64; 2]>,
-    /// the last level any kink correction reaches (0: no kink active)
-    kinks_until: u64,
-    mem: [ElementMemory; 2],
-}
-
 /// A communication interval of several internal levels that ends on a grid node (the
 /// pending level): its levels were solved with the inputs continued from the interval's
 /// start along the Taylor polynomial of the sample there, and they move with the master's
@@ -862,71 +798,117 @@ impl Clone for ElementMemory {
     }
 }
 
+/// The serializable part of an [`Isolator`]: its parts, each with the fields it owns.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+pub struct IsolatorState {
+    pub(super) params: Params,
+    pub(super) settings: Settings,
+    pub(super) grid: Grid,
+    pub(super) start: StartUp,
+    pub(super) committed: Committed,
+    pub(super) now: Now,
+    pub(super) input: InputModel,
+    pub(super) kinks: KinkRegistry,
+    pub(super) mem: [ElementMemory; 2],
+}
+
+/// The internal grid `t_n = t0 + n h`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct Grid {
+    pub(super) t0: f64,
+    /// internal grid step h (<= max_step; fixed by the first communication step, see `step_to`)
+    pub(super) h: f64,
+    /// `c_i h^{-a_i}`
+    pub(super) ch: [f64; 2],
+    /// internal steps per max_step (`Settings::substeps`)
+    pub(super) substeps: u64,
+}
+
+/// What the start-up after t0 needs (the inputs' kink at t0 from rest).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct StartUp {
+    /// shape of the acceleration just after t0 (`start_shape`)
+    pub(super) shape: [[f64; 2]; 3],
+    /// f at level 1
+    pub(super) f_first: f64,
+    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
+    pub(super) line: [f64; 2],
+}
+
+/// The committed grid levels: the two-step state of the mass integration and the outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct Committed {
+    /// committed grid levels
+    pub(super) n: u64,
+    /// u_i(t0) = y0 - x_i(t0)
+    pub(super) u0: [f64; 2],
+    /// y_n, y_{n-1}
+    pub(super) y: [f64; 2],
+    /// f_n, f_{n-1} (total force F1 + F2 on the mass, per level)
+    pub(super) f: [f64; 2],
+    /// outputs at levels n-2, n-1, n
+    pub(super) outs: [Outputs; 3],
+}
+
+/// The current time and what lies ahead of the committed levels.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct Now {
+    /// current time (t0 + n h + offset, as the caller's communication points give it)
+    pub(super) t: f64,
+    /// inputs at the current time (the inputs the current outputs were computed with)
+    pub(super) x: [f64; 2],
+    /// outputs at the current time
+    pub(super) out: Outputs,
+    /// the level at the current time when that is a grid node, solved with the inputs
+    /// continued along their derivatives; committed at the next step with the inputs the
+    /// master gives for this instant (re-solved if they differ)
+    pub(super) pending: Option<Level>,
+    /// when the current time lies between grid nodes: the provisional level n+1 (solved with
+    /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
+    /// current time between nodes n and n+1; the current outputs are its dense output
+    pub(super) between: Option<(Level, f64)>,
+}
+
+/// The master's samples as the input model of the steps uses them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct InputModel {
+    /// the last communication interval when it holds several internal levels: corrected to
+    /// the master's next sample by [`Isolator::apply_interval`]
+    pub(super) interval: Option<Interval>,
+    /// the sample the current communication step started with, and its start time
+    pub(super) last: Option<(f64, Input)>,
+}
+
+/// The kinks of the inputs whose corrections are active: the one at t0 and the later ones.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct KinkRegistry {
+    /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
+    pub(super) start_slope: [f64; 2],
+    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenJumps`])
+    #[serde(default)]
+    pub(super) start_higher: Higher,
+    /// the kink (or t0) whose higher jumps await the master's next sample
+    #[serde(default)]
+    pub(super) open: OpenJumps,
+    /// kinks of the inputs being corrected
+    pub(super) slots: [Kink; MAX_KINKS],
+    /// the slope jumps the input model had at the last node (kink or not)
+    pub(super) prev_jump: Option<[f64; 2]>,
+    /// the last level any kink correction reaches (0: no kink active)
+    pub(super) until: u64,
+}
+
 impl Clone for IsolatorState {
     fn clone(&self) -> Self {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, open_jumps, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = self;
-        IsolatorState {
-            params: *params,
-            settings: *settings,
-            t0: *t0,
-            h: *h,
-            ch: *ch,
-            start_shape: *start_shape,
-            f_first: *f_first,
-            substeps: *substeps,
-            start_line: *start_line,
-            start_slope: *start_slope,
-            start_higher: *start_higher,
-            open_jumps: *open_jumps,
-            n: *n,
-            t: *t,
-            x_now: *x_now,
-            u0: *u0,
-            y: *y,
-            f: *f,
-            outs: *outs,
-            cur: *cur,
-            pending: *pending,
-            between: *between,
-            interval: *interval,
-            last_input: *last_input,
-            kinks: *kinks,
-            prev_jump: *prev_jump,
-            kinks_until: *kinks_until,
-            mem: mem.clone(),
-        }
+        let IsolatorState { params, settings, grid, start, committed, now, input, kinks, mem } = self;
+        IsolatorState { params: *params, settings: *settings, grid: *grid, start: *start, committed: *committed, now: *now, input: *input, kinks: *kinks, mem: mem.clone() }
     }
-    /// Field by field, reusing the history buffers (the destructuring names every field, so
-    /// a new one cannot be forgotten here).
+    /// Part by part, reusing the history buffers (the destructuring names every part, so a
+    /// new one cannot be forgotten here).
     fn clone_from(&mut self, src: &Self) {
-        let IsolatorState { params, settings, t0, h, ch, start_shape, f_first, substeps, start_line, start_slope, start_higher, open_jumps, n, t, x_now, u0, y, f, outs, cur, pending, between, interval, last_input, kinks, prev_jump, kinks_until, mem } = src;
-        self.params = *params;
-        self.settings = *settings;
-        self.t0 = *t0;
-        self.h = *h;
-        self.ch = *ch;
-        self.start_shape = *start_shape;
-        self.f_first = *f_first;
-        self.substeps = *substeps;
-        self.start_line = *start_line;
-        self.start_slope = *start_slope;
-        self.start_higher = *start_higher;
-        self.open_jumps = *open_jumps;
-        self.n = *n;
-        self.t = *t;
-        self.x_now = *x_now;
-        self.u0 = *u0;
-        self.y = *y;
-        self.f = *f;
-        self.outs = *outs;
-        self.cur = *cur;
-        self.pending = *pending;
-        self.between = *between;
-        self.interval = *interval;
-        self.last_input = *last_input;
-        self.kinks = *kinks;
-        self.prev_jump = *prev_jump;
-        self.kinks_until = *kinks_until;
+        let IsolatorState { params, settings, grid, start, committed, now, input, kinks, mem } = src;
+        (self.params, self.settings, self.grid, self.start) = (*params, *settings, *grid, *start);
+        (self.committed, self.now, self.input, self.kinks) = (*committed, *now, *input, *kinks);
         for (m, s) in self.mem.iter_mut().zip(mem) {
             m.clone_from(s);
         }
@@ -945,7 +927,7 @@ pub struct Isolator {
     steady: IntervalResponse,
     /// the response of an interval that is not steady (the first ones, off-node starts)
     own: IntervalResponse,
-    /// which of the two belongs to `st.interval` (rebuilt from it on restore); the buffers
+    /// which of the two belongs to `st.input.interval` (rebuilt from it on restore); the buffers
     /// are reused, so no interval allocates once they have their size
     resp_kind: RespKind,
     /// the level coefficients after the start-up (from parameters and grid)
@@ -1006,7 +988,7 @@ impl TryFrom<IsolatorState> for Isolator {
             late: LateLevel::default(),
         };
         iso.late = iso.late_level();
-        if let Some(iv) = iso.st.interval {
+        if let Some(iv) = iso.st.input.interval {
             iso.response_for(&iv);
         }
         Ok(iso)
@@ -1029,13 +1011,13 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
     let p = st.params;
     let s = st.settings;
     // derived: rebuilt
-    st.substeps = s.substeps(&p);
-    let hb = s.max_step / st.substeps as f64;
+    st.grid.substeps = s.substeps(&p);
+    let hb = s.max_step / st.grid.substeps as f64;
     // 1e-12: rounding of h = dt / k against max_step / substeps
-    if !(st.h.is_finite() && st.h <= hb * (1.0 + 1e-12) && st.h >= 0.5 * hb * (1.0 - 1e-12)) {
-        return Err(bad_state("state.h", st.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
+    if !(st.grid.h.is_finite() && st.grid.h <= hb * (1.0 + 1e-12) && st.grid.h >= 0.5 * hb * (1.0 - 1e-12)) {
+        return Err(bad_state("state.h", st.grid.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
     }
-    st.ch = [p.c1 * powf(st.h, -p.alpha1), p.c2 * powf(st.h, -p.alpha2)];
+    st.grid.ch = [p.c1 * powf(st.grid.h, -p.alpha1), p.c2 * powf(st.grid.h, -p.alpha2)];
     // finite, and far enough from overflow that the next step stays finite
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
     let out = |o: &Outputs| [o.f1, o.f2, o.y];
@@ -1047,46 +1029,46 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
         v.extend(l.kal);
         v
     };
-    let n_max = s.horizon_steps * st.substeps as f64;
-    if !(st.t0.is_finite() && st.t.is_finite() && (st.n as f64) <= n_max) {
-        return Err(bad_state("state.t", st.t, "finite times and at most the design horizon of committed levels"));
+    let n_max = s.horizon_steps * st.grid.substeps as f64;
+    if !(st.grid.t0.is_finite() && st.now.t.is_finite() && (st.committed.n as f64) <= n_max) {
+        return Err(bad_state("state.t", st.now.t, "finite times and at most the design horizon of committed levels"));
     }
-    let tol = snap_tolerance(st.h, st.t) + 1e-12 * st.h;
-    let node = st.t0 + st.n as f64 * st.h;
-    if !(st.t >= node - tol && st.t <= node + st.h + tol) {
-        return Err(bad_state("state.t", st.t, "a time between the last committed grid node and the next one"));
+    let tol = snap_tolerance(st.grid.h, st.now.t) + 1e-12 * st.grid.h;
+    let node = st.grid.t0 + st.committed.n as f64 * st.grid.h;
+    if !(st.now.t >= node - tol && st.now.t <= node + st.grid.h + tol) {
+        return Err(bad_state("state.t", st.now.t, "a time between the last committed grid node and the next one"));
     }
-    let outs: Vec<f64> = st.outs.iter().chain([&st.cur]).flat_map(out).collect();
-    let shape: Vec<f64> = st.start_shape.iter().flatten().copied().collect();
+    let outs: Vec<f64> = st.committed.outs.iter().chain([&st.now.out]).flat_map(out).collect();
+    let shape: Vec<f64> = st.start.shape.iter().flatten().copied().collect();
     for (name, v) in [
-        ("state.f_first", &[st.f_first][..]),
-        ("state.start_line", &st.start_line[..]),
-        ("state.start_slope", &st.start_slope[..]),
-        ("state.start_higher", st.start_higher.as_flattened()),
+        ("state.f_first", &[st.start.f_first][..]),
+        ("state.start_line", &st.start.line[..]),
+        ("state.start_slope", &st.kinks.start_slope[..]),
+        ("state.start_higher", st.kinks.start_higher.as_flattened()),
         ("state.start_shape", &shape[..]),
-        ("state.x_now", &st.x_now[..]),
-        ("state.u0", &st.u0[..]),
-        ("state.y", &st.y[..]),
-        ("state.f", &st.f[..]),
+        ("state.x_now", &st.now.x[..]),
+        ("state.u0", &st.committed.u0[..]),
+        ("state.y", &st.committed.y[..]),
+        ("state.f", &st.committed.f[..]),
         ("state.outs", &outs[..]),
     ] {
         if !finite(v) {
             return Err(bad_state(name, v.iter().copied().find(|x| !(x.is_finite() && x.abs() <= 1e300)).unwrap_or(f64::NAN), "finite values"));
         }
     }
-    if let Some(l) = &st.pending {
+    if let Some(l) = &st.now.pending {
         if !finite(&level(l)) {
             return Err(bad_state("state.pending", f64::NAN, "finite values"));
         }
     }
-    if let Some((l, u)) = &st.between {
+    if let Some((l, u)) = &st.now.between {
         if !(finite(&level(l)) && *u > 0.0 && *u < 1.0) {
             return Err(bad_state("state.between", *u, "finite values and a position in (0, 1)"));
         }
     }
-    if let Some(iv) = &st.interval {
-        let levels = st.n + 1 - iv.n_start.min(st.n + 1);
-        if !(st.pending.is_some() && iv.n_start <= st.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && iv.t_a.is_finite()) {
+    if let Some(iv) = &st.input.interval {
+        let levels = st.committed.n + 1 - iv.n_start.min(st.committed.n + 1);
+        if !(st.now.pending.is_some() && iv.n_start <= st.committed.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && iv.t_a.is_finite()) {
             return Err(bad_state("state.interval", iv.n_start as f64, "an interval of 2..=MAX_CORRECTED_LEVELS levels ending at the pending level"));
         }
         let i = &iv.input;
@@ -1094,26 +1076,26 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
             return Err(bad_state("state.interval", f64::NAN, "finite inputs"));
         }
     }
-    if let Some((t, i)) = &st.last_input {
+    if let Some((t, i)) = &st.input.last {
         if !(t.is_finite() && finite(&[i.x, i.dx, i.ddx].concat())) {
             return Err(bad_state("state.last_input", *t, "finite values"));
         }
     }
-    let until = st.kinks.iter().filter(|k| k.level > 0).map(|k| k.level + CORRECTION_LEN as u64).max().unwrap_or(0);
-    if st.kinks_until != until {
-        return Err(bad_state("state.kinks_until", st.kinks_until as f64, "the last level the kinks reach"));
+    let until = st.kinks.slots.iter().filter(|k| k.level > 0).map(|k| k.level + CORRECTION_LEN as u64).max().unwrap_or(0);
+    if st.kinks.until != until {
+        return Err(bad_state("state.kinks_until", st.kinks.until as f64, "the last level the kinks reach"));
     }
-    if let OpenJumps::Kink(i) = st.open_jumps {
-        if !(i < MAX_KINKS && st.kinks[i].level > 0) {
+    if let OpenJumps::Kink(i) = st.kinks.open {
+        if !(i < MAX_KINKS && st.kinks.slots[i].level > 0) {
             return Err(bad_state("state.open_jumps", i as f64, "the slot of a registered kink"));
         }
     }
-    for k in &st.kinks {
-        if !(k.level <= st.n && finite(&k.slope) && finite(k.higher.as_flattened()) && finite(k.left.as_flattened())) {
+    for k in &st.kinks.slots {
+        if !(k.level <= st.committed.n && finite(&k.slope) && finite(k.higher.as_flattened()) && finite(k.left.as_flattened())) {
             return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
         }
     }
-    if let Some(j) = &st.prev_jump {
+    if let Some(j) = &st.kinks.prev_jump {
         if !finite(j) {
             return Err(bad_state("state.prev_jump", f64::NAN, "finite values"));
         }
@@ -1127,7 +1109,7 @@ fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
         }
         match s.memory {
             Memory::Full => {
-                if m.all.len() as u64 != st.n {
+                if m.all.len() as u64 != st.committed.n {
                     return Err(bad_state("state.mem", m.all.len() as f64, "one full-memory value per committed level"));
                 }
                 // derived: rebuilt
@@ -1247,31 +1229,19 @@ impl Isolator {
         let st = IsolatorState {
             params: *p,
             settings: *s,
-            t0,
-            h,
-            start_shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]],
-            f_first: 0.0,
-            substeps,
-            start_line: [x1, x2],
-            start_slope: [0.0; 2],
-            start_higher: [[0.0; 2]; 2],
-            open_jumps: OpenJumps::None,
-            ch: [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)],
-            n: 0,
-            t: t0,
-            x_now: [x1, x2],
-            u0: [y0 - x1, y0 - x2],
-            y: [y0, y0],
-            f: [0.0, 0.0],
-            outs: [rest; 3],
-            cur: rest,
-            pending: None,
-            between: None,
-            interval: None,
-            last_input: None,
-            kinks: [Kink::default(); MAX_KINKS],
-            prev_jump: None,
-            kinks_until: 0,
+            grid: Grid { t0, h, ch: [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)], substeps },
+            start: StartUp { shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]], f_first: 0.0, line: [x1, x2] },
+            committed: Committed { n: 0, u0: [y0 - x1, y0 - x2], y: [y0, y0], f: [0.0, 0.0], outs: [rest; 3] },
+            now: Now { t: t0, x: [x1, x2], out: rest, pending: None, between: None },
+            input: InputModel { interval: None, last: None },
+            kinks: KinkRegistry {
+                start_slope: [0.0; 2],
+                start_higher: [[0.0; 2]; 2],
+                open: OpenJumps::None,
+                slots: [Kink::default(); MAX_KINKS],
+                prev_jump: None,
+                until: 0,
+            },
             mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
         };
         let iso = Isolator {
@@ -1307,12 +1277,12 @@ impl Isolator {
     /// setting new inputs gets them as they are; off the grid the model's value at the
     /// current time.
     pub fn inputs_now(&self) -> [f64; 2] {
-        self.st.pending.as_ref().map_or(self.st.x_now, |p| p.x)
+        self.st.now.pending.as_ref().map_or(self.st.now.x, |p| p.x)
     }
 
     /// Current time [s].
     pub fn time(&self) -> f64 {
-        self.st.t
+        self.st.now.t
     }
     /// The parameters.
     pub fn params(&self) -> &Params {
@@ -1324,7 +1294,7 @@ impl Isolator {
     }
     /// Committed internal grid steps so far.
     pub fn internal_steps(&self) -> u64 {
-        self.st.n + self.st.pending.is_some() as u64
+        self.st.committed.n + self.st.now.pending.is_some() as u64
     }
     /// Number of far-history modes per element (without the padding to whole vector lanes).
     pub fn modes(&self) -> [usize; 2] {
@@ -1358,11 +1328,11 @@ impl Isolator {
             }
             let (rows, d) = t.delta(part, kind, j);
             let r = |i: usize| rows[i][j];
-            st.y[0] += s * r(2).y;
-            st.y[1] += s * r(1).y;
-            st.f[0] += s * (r(2).f1 + r(2).f2);
-            st.f[1] += s * (r(1).f1 + r(1).f2);
-            for (o, r) in st.outs.iter_mut().zip(rows.iter().map(|r| r[j])) {
+            st.committed.y[0] += s * r(2).y;
+            st.committed.y[1] += s * r(1).y;
+            st.committed.f[0] += s * (r(2).f1 + r(2).f2);
+            st.committed.f[1] += s * (r(1).f1 + r(1).f2);
+            for (o, r) in st.committed.outs.iter_mut().zip(rows.iter().map(|r| r[j])) {
                 o.f1 += s * r.f1;
                 o.f2 += s * r.f2;
                 o.y += s * r.y;
@@ -1392,18 +1362,18 @@ impl Isolator {
 
     /// Outputs at the current time.
     pub fn outputs(&self) -> Outputs {
-        self.corrected(self.st.cur, self.level_now(), None)
+        self.corrected(self.st.now.out, self.level_now(), None)
     }
 
     /// Position of the current time on the grid, in levels from t0.
     fn level_now(&self) -> f64 {
         let st = &self.st;
-        if st.pending.is_some() {
-            (st.n + 1) as f64
-        } else if let Some((_, s)) = &st.between {
-            st.n as f64 + s
+        if st.now.pending.is_some() {
+            (st.committed.n + 1) as f64
+        } else if let Some((_, s)) = &st.now.between {
+            st.committed.n as f64 + s
         } else {
-            st.n as f64
+            st.committed.n as f64
         }
     }
 
@@ -1414,7 +1384,7 @@ impl Isolator {
     #[inline(always)]
     fn corrected(&self, o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
         // past the table of t0 (level >= n >= its length) with no kink active: nothing to add
-        if self.st.kinks_until == 0 && self.st.n >= KINK_TABLE_LEN as u64 {
+        if self.st.kinks.until == 0 && self.st.committed.n >= KINK_TABLE_LEN as u64 {
             return o;
         }
         self.add_kink_tables(o, level, open)
@@ -1426,20 +1396,20 @@ impl Isolator {
         let st = &self.st;
         let Some(t) = &self.kernel.kinks else { return o };
         let start = level <= KINK_TABLE_LEN as f64;
-        if !(start || st.kinks_until != 0) || t.h != st.h {
+        if !(start || st.kinks.until != 0) || t.h != st.grid.h {
             return o;
         }
         let len = KINK_TABLE_LEN as u64;
-        if start && st.n < len {
-            let higher = match (st.open_jumps, open) {
-                (OpenJumps::Start, Some(c)) => masked(st.start_slope, c, [[0.0; 2]; 2]),
-                _ => st.start_higher,
+        if start && st.committed.n < len {
+            let higher = match (st.kinks.open, open) {
+                (OpenJumps::Start, Some(c)) => masked(st.kinks.start_slope, c, [[0.0; 2]; 2]),
+                _ => st.kinks.start_higher,
             };
-            t.at(KinkKind::Start, level, &Jumps { slope: st.start_slope, higher }, &mut o);
+            t.at(KinkKind::Start, level, &Jumps { slope: st.kinks.start_slope, higher }, &mut o);
         }
-        if st.kinks_until != 0 {
-            for (slot, k) in st.kinks.iter().enumerate().filter(|(_, k)| k.level > 0 && st.n < k.level + len) {
-                let higher = match (st.open_jumps, open) {
+        if st.kinks.until != 0 {
+            for (slot, k) in st.kinks.slots.iter().enumerate().filter(|(_, k)| k.level > 0 && st.committed.n < k.level + len) {
+                let higher = match (st.kinks.open, open) {
                     (OpenJumps::Kink(i), Some(c)) if i == slot => masked(k.slope, c, k.left),
                     _ => k.higher,
                 };
@@ -1469,7 +1439,7 @@ impl Isolator {
     /// alpha = 0.8, `tests/stepper_orders_and_kinks.rs`). Elsewhere, and for an input with a
     /// kink here, the same as `outputs_with(x)`.
     pub fn outputs_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Outputs {
-        let raw = match &self.st.pending {
+        let raw = match &self.st.now.pending {
             Some(p) if slopes.iter().any(Option::is_some) => {
                 let g = self.slope_mismatch_now(x, slopes);
                 if p.x == x && g == [0.0, 0.0] {
@@ -1490,12 +1460,12 @@ impl Isolator {
     pub fn feedthrough_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [[f64; 2]; 3] {
         let mut jac = self.scheme_feedthrough();
         self.add_open_correction_slope(&mut jac, x, slopes);
-        if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
+        if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.resp()) {
             if slopes.iter().any(Option::is_some) {
                 let g = self.slope_mismatch_now(x, slopes);
-                let jl = (self.st.n - iv.n_start) as usize;
+                let jl = (self.st.committed.n - iv.n_start) as usize;
                 let q = if iv.input.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
-                let dg = -q / (self.st.t - iv.t_a);
+                let dg = -q / (self.st.now.t - iv.t_a);
                 for j in 0..2 {
                     // an input whose g is zero here (no slope given, a kink, a ramp) has none
                     if g[j] != 0.0 {
@@ -1514,7 +1484,7 @@ impl Isolator {
     /// `outputs_with_slopes`, `feedthrough_with_slopes` and `output_derivatives_with_slopes`
     /// apply.
     fn slope_mismatch_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [f64; 2] {
-        if slopes == [None; 2] || self.st.interval.is_none() || self.resp().is_none() {
+        if slopes == [None; 2] || self.st.input.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
         }
         self.jumps_now(x, slopes).map_or([0.0; 2], |j| j.hermite_g(slopes.map(|d| d.is_some())))
@@ -1524,25 +1494,25 @@ impl Isolator {
     /// the current time, the node that ends the pending step.
     fn jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<SlopeJumps> {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
-        self.slope_jumps(self.st.t, &sample, self.st.n + 1)
+        self.slope_jumps(self.st.now.t, &sample, self.st.committed.n + 1)
     }
 
     /// [`Isolator::outputs_with`] of the scheme alone (no kink tables).
     fn outputs_with_raw(&self, x: [f64; 2]) -> Outputs {
-        if let Some(p) = &self.st.pending {
+        if let Some(p) = &self.st.now.pending {
             // the master's end slope is not known before its next step: g = 0 until then
             return if p.x == x { p.out } else { self.pending_with(p, x, [0.0; 2]).out };
         }
-        let d = [x[0] - self.st.x_now[0], x[1] - self.st.x_now[1]];
-        if let Some((prov, s)) = &self.st.between {
+        let d = [x[0] - self.st.now.x[0], x[1] - self.st.now.x[1]];
+        if let Some((prov, s)) = &self.st.now.between {
             if d == [0.0, 0.0] {
-                return self.st.cur;
+                return self.st.now.out;
             }
             let moved = self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]);
             return self.dense_output(moved.out, *s);
         }
         let p = &self.st.params;
-        let mut o = self.st.cur;
+        let mut o = self.st.now.out;
         o.f1 -= p.k1 * d[0];
         o.f2 -= p.k2 * d[1];
         o
@@ -1559,7 +1529,7 @@ impl Isolator {
     /// the dense-output weight of node n+1; at the start time only the springs respond.
     pub fn feedthrough(&self) -> [[f64; 2]; 3] {
         let mut jac = self.scheme_feedthrough();
-        self.add_open_correction_slope(&mut jac, self.st.x_now, [None; 2]);
+        self.add_open_correction_slope(&mut jac, self.st.now.x, [None; 2]);
         jac
     }
 
@@ -1570,18 +1540,18 @@ impl Isolator {
     fn add_open_correction_slope(&self, jac: &mut [[f64; 2]; 3], x: [f64; 2], slopes: [Option<f64>; 2]) {
         let st = &self.st;
         let Some(t) = &self.kernel.kinks else { return };
-        if st.open_jumps == OpenJumps::None || st.pending.is_none() || t.h != st.h {
+        if st.kinks.open == OpenJumps::None || st.now.pending.is_none() || t.h != st.grid.h {
             return;
         }
-        let (kind, level, slope) = match st.open_jumps {
-            OpenJumps::Start if st.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.start_slope),
-            OpenJumps::Kink(i) => (KinkKind::at_level(st.kinks[i].level), st.kinks[i].level, st.kinks[i].slope),
+        let (kind, level, slope) = match st.kinks.open {
+            OpenJumps::Start if st.committed.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.kinks.start_slope),
+            OpenJumps::Kink(i) => (KinkKind::at_level(st.kinks.slots[i].level), st.kinks.slots[i].level, st.kinks.slots[i].slope),
             _ => return,
         };
         let Some(found) = self.jumps_now(x, slopes) else { return };
         let g_on = found.hermite_g(slopes.map(|d| d.is_some())).map(|g| g != 0.0);
         let ((per_e, g_e), per_g) = (found.model.per_e(), found.model.per_g());
-        let m = st.n + 1 - level;
+        let m = st.committed.n + 1 - level;
         for j in 0..2 {
             if slope[j] == 0.0 {
                 continue;
@@ -1606,12 +1576,12 @@ impl Isolator {
         };
         let mut jac = [[0.0; 2]; 3];
         for j in 0..2 {
-            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.pending, &self.st.interval, self.resp()) {
-                let jl = (self.st.n - iv.n_start) as usize;
+            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.resp()) {
+                let jl = (self.st.committed.n - iv.n_start) as usize;
                 Outputs { f1: r.dfo[jl][0][j], f2: r.dfo[jl][1][j], y: r.dy[jl][j] }
-            } else if let Some(p) = &self.st.pending {
+            } else if let Some(p) = &self.st.now.pending {
                 level_slope(p, j)
-            } else if let Some((prov, s)) = &self.st.between {
+            } else if let Some((prov, s)) = &self.st.now.between {
                 // the dense output is affine in the level n+1: its slope is the difference of
                 // two evaluations (exact up to rounding)
                 let ds = level_slope(prov, j);
@@ -1637,7 +1607,7 @@ impl Isolator {
     /// kink of the inputs (t0 included) the forces grow like `t^{1-a}` and the values are
     /// those of the polynomial through the kink.
     pub fn output_derivatives(&self) -> [Outputs; 2] {
-        self.output_derivatives_with(self.st.x_now)
+        self.output_derivatives_with(self.st.now.x)
     }
 
     /// [`Isolator::output_derivatives`] with the inputs changed to `x` right now (as
@@ -1652,27 +1622,27 @@ impl Isolator {
     /// and slope too (their response to `e` and `g`): they enter the differences moved.
     pub fn output_derivatives_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [Outputs; 2] {
         let st = &self.st;
-        let d = [x[0] - st.x_now[0], x[1] - st.x_now[1]];
+        let d = [x[0] - st.now.x[0], x[1] - st.now.x[1]];
         // the sources (e, g) of the step that ends at the pending level, when it has several
-        let moved = match (&st.pending, &st.interval, self.resp()) {
+        let moved = match (&st.now.pending, &st.input.interval, self.resp()) {
             (Some(p), Some(iv), Some(r)) => {
                 let g = self.slope_mismatch_now(x, slopes);
                 Some((iv.n_start, r, [x[0] - p.x[0], x[1] - p.x[1]], g))
             }
             _ => None,
         };
-        let (next, u_rel) = match (&st.pending, &st.between) {
+        let (next, u_rel) = match (&st.now.pending, &st.now.between) {
             (Some(p), _) => (Some(self.pending_with(p, x, moved.map_or([0.0; 2], |m| m.3)).out), 1.0),
             (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
             _ => (None, 0.0),
         };
         // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
         let open = self.open_jumps_now(x, slopes);
-        let committed = (st.n.min(2) + 1) as usize;
+        let committed = (st.committed.n.min(2) + 1) as usize;
         let mut pts: [Outputs; 4] = [Outputs::default(); 4];
         let mut m = 0;
-        let first = (st.n + 1 - committed as u64) as f64;
-        for q in &st.outs[3 - committed..] {
+        let first = (st.committed.n + 1 - committed as u64) as f64;
+        for q in &st.committed.outs[3 - committed..] {
             let level = first as u64 + m as u64;
             let mut o = *q;
             if let Some((n_start, r, e, g)) = moved {
@@ -1687,7 +1657,7 @@ impl Isolator {
             m += 1;
         }
         if let Some(nx) = next {
-            pts[m] = self.corrected(nx, (st.n + 1) as f64, open);
+            pts[m] = self.corrected(nx, (st.committed.n + 1) as f64, open);
             m += 1;
         }
         if m < 2 {
@@ -1695,7 +1665,7 @@ impl Isolator {
         }
         // position of the current time on the node axis 0..m-1
         let u = if next.is_some() { (m - 2) as f64 + u_rel } else { (m - 1) as f64 };
-        let h = st.h;
+        let h = st.grid.h;
         let d = |g: fn(&Outputs) -> f64| {
             let mut v = [0.0; 4];
             for (vi, q) in v.iter_mut().zip(&pts[..m]) {
@@ -1730,26 +1700,26 @@ impl Isolator {
     #[inline(always)]
     fn solve_at<W: Width>(&self, w: W, x: [f64; 2]) -> Level {
         let st = &self.st;
-        if st.n >= CORRECTION_LEN as u64 && st.n >= st.kinks_until {
+        if st.committed.n >= CORRECTION_LEN as u64 && st.committed.n >= st.kinks.until {
             return self.solve_late_at(w, x);
         }
         let memory = st.settings.memory;
         let ctx = LevelContext {
             history: [st.mem[0].history(&self.kernel.el[0], memory, w), st.mem[1].history(&self.kernel.el[1], memory, w)],
             v12: [st.mem[0].v12, st.mem[1].v12],
-            y: st.y,
-            f: st.f,
-            f_first: st.f_first,
-            u0: st.u0,
+            y: st.committed.y,
+            f: st.committed.f,
+            f_first: st.start.f_first,
+            u0: st.committed.u0,
             kink_known: [0.0; 2],
             kink_mass: 0.0,
-            start_line: st.start_line,
+            start_line: st.start.line,
         };
-        if st.n < st.kinks_until {
-            let ctx = self.with_kinks(st.n + 1, ctx);
-            return self.solve_level(st.n + 1, x, &ctx);
+        if st.committed.n < st.kinks.until {
+            let ctx = self.with_kinks(st.committed.n + 1, ctx);
+            return self.solve_level(st.committed.n + 1, x, &ctx);
         }
-        self.solve_level(st.n + 1, x, &ctx)
+        self.solve_level(st.committed.n + 1, x, &ctx)
     }
 
     /// The slope jumps of the master's sample `sample` at the node `t_b` of level `n` against
@@ -1758,10 +1728,10 @@ impl Isolator {
     // inlined into the step compiled for the vector width (`advance_at`)
     #[inline(always)]
     fn slope_jumps(&self, t_b: f64, sample: &Input, n: u64) -> Option<SlopeJumps> {
-        let (t_a, prev) = self.st.last_input.as_ref()?;
+        let (t_a, prev) = self.st.input.last.as_ref()?;
         let t_a = *t_a;
         let node = self.grid_time(n);
-        if n == 0 || (t_b - node).abs() > snap_tolerance(self.st.h, t_b) {
+        if n == 0 || (t_b - node).abs() > snap_tolerance(self.st.grid.h, t_b) {
             return None;
         }
         let hc = t_b - t_a;
@@ -1769,7 +1739,7 @@ impl Isolator {
         let q = if prev.ddx == [0.0, 0.0] { 2.0 } else { 3.0 };
         let model = StepModel { e: [0.0; 2], ddx: prev.ddx, q, inv_h: inv_hc };
         let mut out = SlopeJumps { jumps: [0.0; 2], kink: [0.0; 2], any: false, ramp: [false; 2], model };
-        let prev_jump = self.st.prev_jump;
+        let prev_jump = self.st.kinks.prev_jump;
         for i in 0..2 {
             let taylor = prev.x[i] + hc * (prev.dx[i] + 0.5 * hc * prev.ddx[i]);
             let e = sample.x[i] - taylor;
@@ -1806,7 +1776,7 @@ impl Isolator {
     // inlined into the step compiled for the vector width (`advance_at`)
     #[inline(always)]
     fn end_slope_mismatch(&self, found: &Option<SlopeJumps>) -> [f64; 2] {
-        if self.st.interval.is_none() || self.resp().is_none() {
+        if self.st.input.interval.is_none() || self.resp().is_none() {
             return [0.0; 2];
         }
         found.as_ref().map_or([0.0; 2], |j| j.hermite_g([true; 2]))
@@ -1817,17 +1787,17 @@ impl Isolator {
     /// where it keeps its provisional value).
     #[inline]
     fn close_jumps(&mut self, found: &Option<SlopeJumps>) {
-        if self.st.open_jumps == OpenJumps::None {
+        if self.st.kinks.open == OpenJumps::None {
             return;
         }
-        let open = std::mem::take(&mut self.st.open_jumps);
+        let open = std::mem::take(&mut self.st.kinks.open);
         let Some(j) = found else { return };
         let right = j.start_higher([true; 2]);
         match open {
             OpenJumps::None => {}
-            OpenJumps::Start => self.st.start_higher = masked(self.st.start_slope, right, [[0.0; 2]; 2]),
+            OpenJumps::Start => self.st.kinks.start_higher = masked(self.st.kinks.start_slope, right, [[0.0; 2]; 2]),
             OpenJumps::Kink(slot) => {
-                let k = &mut self.st.kinks[slot];
+                let k = &mut self.st.kinks.slots[slot];
                 k.higher = masked(k.slope, right, k.left);
             }
         }
@@ -1838,7 +1808,7 @@ impl Isolator {
     /// `None` when no jumps are open or the current time is not the node that ends its step.
     #[inline(always)]
     fn open_jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
-        if self.st.open_jumps == OpenJumps::None || self.st.pending.is_none() {
+        if self.st.kinks.open == OpenJumps::None || self.st.now.pending.is_none() {
             return None;
         }
         self.open_jumps_at(x, slopes)
@@ -1864,26 +1834,26 @@ impl Isolator {
     #[inline(always)]
     fn detect_kink(&mut self, found: &Option<SlopeJumps>, ddx: [f64; 2]) {
         let Some(SlopeJumps { jumps, kink: slope, any, model, .. }) = *found else { return };
-        self.st.prev_jump = Some(jumps);
+        self.st.kinks.prev_jump = Some(jumps);
         if any {
-            let level = self.st.n;
+            let level = self.st.committed.n;
             // slots whose corrections have decayed are free; else the oldest is replaced
-            for k in self.st.kinks.iter_mut() {
+            for k in self.st.kinks.slots.iter_mut() {
                 if k.level > 0 && level - k.level > CORRECTION_LEN as u64 {
                     *k = Kink::default();
                 }
             }
-            let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks[j].level).unwrap_or(0);
+            let slot = (0..MAX_KINKS).min_by_key(|&j| self.st.kinks.slots[j].level).unwrap_or(0);
             // the higher jumps of the inputs with a kink: provisional (the master's second
             // derivative, 0 with order 1) until the next sample (`close_jumps`)
             let left = masked(slope, model.end(), [[0.0; 2]; 2]);
             let higher = masked(slope, [ddx, [0.0; 2]], left);
-            self.st.kinks[slot] = Kink { level, slope, higher, left };
-            self.st.open_jumps = OpenJumps::Kink(slot);
-            self.st.kinks_until = level + CORRECTION_LEN as u64;
-        } else if self.st.kinks_until != 0 && self.st.n > self.st.kinks_until {
-            self.st.kinks = [Kink::default(); MAX_KINKS];
-            self.st.kinks_until = 0;
+            self.st.kinks.slots[slot] = Kink { level, slope, higher, left };
+            self.st.kinks.open = OpenJumps::Kink(slot);
+            self.st.kinks.until = level + CORRECTION_LEN as u64;
+        } else if self.st.kinks.until != 0 && self.st.committed.n > self.st.kinks.until {
+            self.st.kinks.slots = [Kink::default(); MAX_KINKS];
+            self.st.kinks.until = 0;
         }
     }
 
@@ -1891,8 +1861,8 @@ impl Isolator {
     fn with_kinks(&self, level: u64, mut c: LevelContext) -> LevelContext {
         let st = &self.st;
         let p = &st.params;
-        let h = st.h;
-        for kink in st.kinks.iter().filter(|k| k.level > 0 && level > k.level) {
+        let h = st.grid.h;
+        for kink in st.kinks.slots.iter().filter(|k| k.level > 0 && level > k.level) {
             let m = level - kink.level;
             for i in 0..2 {
                 let el = &self.kernel.el[i];
@@ -1901,13 +1871,13 @@ impl Isolator {
                 // a ramp over the first step is the difference of the two, and ending them one
                 // level apart would leave a one-point step of their truncation there)
                 if m as usize <= CORRECTION_LEN && (kink.level > 1 || level as usize <= CORRECTION_LEN) {
-                    c.kink_known[i] += st.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
+                    c.kink_known[i] += st.grid.ch[i] * (-kink.slope[i] * h) * el.kink_cq[m as usize - 1];
                 }
                 if kink.level == 1 && (level as usize) <= CORRECTION_LEN {
                     // a kink at level 1 puts `-s_i h` into v_2, which the starting weights
                     // (made for `t`, `t^2` from t0) would extend as if smooth: that part of
                     // their correction is taken back
-                    c.kink_known[i] += st.ch[i] * el.corr[level as usize - 1][1] * kink.slope[i] * h;
+                    c.kink_known[i] += st.grid.ch[i] * el.corr[level as usize - 1][1] * kink.slope[i] * h;
                 }
                 if m <= START_LEN {
                     // m y'' gains s_i k_i (t - t_k) + s_i c_i (t - t_k)^{1-a}/Gamma(2-a); in
@@ -1915,7 +1885,7 @@ impl Isolator {
                     // The linear part's residual is nonzero only at m = 1 (Numerov is exact
                     // for a linear acceleration once its stencil is past the kink)
                     let lin = if m == 1 { numerov_residual(1, 1.0) } else { 0.0 };
-                    c.kink_mass += kink.slope[i] * h * (spring(p, i) * lin + st.ch[i] * el.kink_numerov[m as usize - 1]);
+                    c.kink_mass += kink.slope[i] * h * (spring(p, i) * lin + st.grid.ch[i] * el.kink_numerov[m as usize - 1]);
                 }
             }
         }
@@ -1959,7 +1929,7 @@ impl Isolator {
         let mut w_curv = [0.0; 2]; // level 1: weight of the inputs' curvature term
         for i in 0..2 {
             let k = &self.kernel.el[i];
-            let ch = st.ch[i];
+            let ch = st.grid.ch[i];
             w_unknown[i] = ch * k.w[0];
             known[i] = ch * c.history[i] + c.kink_known[i];
             if level as usize <= CORRECTION_LEN {
@@ -1987,7 +1957,7 @@ impl Isolator {
             slope += ki + w_unknown[i];
             offset += -ki * x[i] - w_unknown[i] * (x[i] + c.u0[i]) + known[i];
         }
-        let hh = st.h * st.h;
+        let hh = st.grid.h * st.grid.h;
         let m = p.m;
         // the factor of f_{n+1} in the mass equation: y = (rest - g0 B)/(m + g0 A)
         let (y, g0) = if level == 1 {
@@ -2018,7 +1988,7 @@ impl Isolator {
         let d = [x[0] - l.x[0], x[1] - l.x[1]];
         let dy = l.dydx[0] * d[0] + l.dydx[1] * d[1];
         let y = l.y + dy;
-        let u0 = self.st.u0;
+        let u0 = self.st.committed.u0;
         Level {
             x,
             y,
@@ -2032,7 +2002,7 @@ impl Isolator {
 
     #[inline(always)]
     fn commit_at<W: Width>(&mut self, w: W, l: Level) {
-        let level = self.st.n + 1;
+        let level = self.st.committed.n + 1;
         let late = self.is_late();
         let el = &self.kernel.el;
         let [m0, m1] = &mut self.st.mem;
@@ -2046,23 +2016,23 @@ impl Isolator {
             m1.push(&el[1], memory, l.v[1], level, w);
         }
         let st = &mut self.st;
-        st.y = [l.y, st.y[0]];
-        st.f = [l.out.f1 + l.out.f2, st.f[0]];
-        st.outs = [st.outs[1], st.outs[2], l.out];
-        st.n = level;
+        st.committed.y = [l.y, st.committed.y[0]];
+        st.committed.f = [l.out.f1 + l.out.f2, st.committed.f[0]];
+        st.committed.outs = [st.committed.outs[1], st.committed.outs[2], l.out];
+        st.committed.n = level;
         if late {
             return;
         }
         if level == 1 {
-            st.f_first = l.out.f1 + l.out.f2;
+            st.start.f_first = l.out.f1 + l.out.f2;
         }
         // the kinks whose tables end here hand over to the state
         let len = KINK_TABLE_LEN as u64;
-        if (level == len || (self.st.kinks_until != 0 && level > len)) && self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.h) {
+        if (level == len || (self.st.kinks.until != 0 && level > len)) && self.kernel.kinks.as_ref().is_some_and(|t| t.h == self.st.grid.h) {
             if level == len {
-                self.inject_kink(KinkKind::Start, 0, Jumps { slope: self.st.start_slope, higher: self.st.start_higher });
+                self.inject_kink(KinkKind::Start, 0, Jumps { slope: self.st.kinks.start_slope, higher: self.st.kinks.start_higher });
             }
-            for k in self.st.kinks {
+            for k in self.st.kinks.slots {
                 if k.level > 0 && k.level + len == level {
                     self.inject_kink(KinkKind::at_level(k.level), k.level, Jumps { slope: k.slope, higher: k.higher });
                 }
@@ -2194,9 +2164,9 @@ impl Isolator {
     /// starting values inside, and its response depends on nothing but its length), else
     /// computed for it.
     fn response_for(&mut self, iv: &Interval) {
-        let m_lv = (self.st.n + 1 - iv.n_start) as usize;
+        let m_lv = (self.st.committed.n + 1 - iv.n_start) as usize;
         let q = if iv.input.ddx == [0.0, 0.0] { 2 } else { 3 };
-        let on_node = iv.t_a == self.grid_time(iv.n_start) || (iv.t_a - self.grid_time(iv.n_start)).abs() <= snap_tolerance(self.st.h, iv.t_a);
+        let on_node = iv.t_a == self.grid_time(iv.n_start) || (iv.t_a - self.grid_time(iv.n_start)).abs() <= snap_tolerance(self.st.grid.h, iv.t_a);
         let key = (m_lv, q, if iv.n_start >= 2 && on_node { None } else { Some(iv.n_start) });
         let t_a = if on_node { self.grid_time(iv.n_start) } else { iv.t_a };
         if key.2.is_none() {
@@ -2221,11 +2191,11 @@ impl Isolator {
     // inlined into the step compiled for the vector width (`advance_at`)
     #[inline(always)]
     fn pending_with(&self, p: &Level, x: [f64; 2], g: [f64; 2]) -> Level {
-        match (&self.st.interval, self.resp()) {
+        match (&self.st.input.interval, self.resp()) {
             (Some(iv), Some(iv_resp)) => {
                 // the pending level holds the end value the provisional levels assumed
                 let e = [x[0] - p.x[0], x[1] - p.x[1]];
-                let j = (self.st.n - iv.n_start) as usize;
+                let j = (self.st.committed.n - iv.n_start) as usize;
                 let iv = iv_resp;
                 let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
                 let dy = comb(&iv.dy[j]);
@@ -2250,7 +2220,7 @@ impl Isolator {
     /// level's inputs).
     fn apply_interval(&mut self, x: [f64; 2], assumed: [f64; 2], g: [f64; 2]) {
         let kind = std::mem::replace(&mut self.resp_kind, RespKind::None);
-        let Some(rec) = self.st.interval.take() else { return };
+        let Some(rec) = self.st.input.interval.take() else { return };
         let iv = match kind {
             RespKind::None => return,
             RespKind::Steady => &self.steady,
@@ -2262,7 +2232,7 @@ impl Isolator {
         }
         let n_start = rec.n_start;
         let comb = |r: &[f64; SOURCES]| comb_sources(r, e, g);
-        let n = self.st.n;
+        let n = self.st.committed.n;
         let idx = |level: u64| (level - n_start - 1) as usize;
         match self.st.settings.memory {
             Memory::Compressed => {
@@ -2300,16 +2270,16 @@ impl Isolator {
             }
         }
         if n_start == 0 && n >= 1 {
-            self.st.f_first += comb(&iv.df[0]);
+            self.st.start.f_first += comb(&iv.df[0]);
         }
         for back in 0..3u64 {
             if n > back + n_start {
                 let j = idx(n - back);
                 if back < 2 {
-                    self.st.y[back as usize] += comb(&iv.dy[j]);
-                    self.st.f[back as usize] += comb(&iv.df[j]);
+                    self.st.committed.y[back as usize] += comb(&iv.dy[j]);
+                    self.st.committed.f[back as usize] += comb(&iv.df[j]);
                 }
-                let o = &mut self.st.outs[2 - back as usize];
+                let o = &mut self.st.committed.outs[2 - back as usize];
                 o.f1 += comb(&iv.dfo[j][0]);
                 o.f2 += comb(&iv.dfo[j][1]);
                 o.y += comb(&iv.dy[j]);
@@ -2323,8 +2293,8 @@ impl Isolator {
     /// quadratic through levels 0, 1, 2 in the second interval and the power law itself in the
     /// first.
     fn dense_output(&self, next: Outputs, s: f64) -> Outputs {
-        let o = &self.st.outs;
-        match self.st.n {
+        let o = &self.st.committed.outs;
+        match self.st.committed.n {
             0 => {
                 // F_i - F_i(t0) ~ -dx_i (k_i t + c_i t^{1-a_i}/Gamma(2-a_i)): the shape
                 // (k_i s + c_i h^{-a_i} s^{1-a_i}/Gamma(2-a_i)) normalized to 1 at s = 1
@@ -2335,15 +2305,15 @@ impl Isolator {
                     (k * s + fr * powf(s, 1.0 - a)) / (k + fr)
                 };
                 Outputs {
-                    f1: r.f1 + (next.f1 - r.f1) * shape(p.k1, self.st.ch[0], p.alpha1),
-                    f2: r.f2 + (next.f2 - r.f2) * shape(p.k2, self.st.ch[1], p.alpha2),
+                    f1: r.f1 + (next.f1 - r.f1) * shape(p.k1, self.st.grid.ch[0], p.alpha1),
+                    f2: r.f2 + (next.f2 - r.f2) * shape(p.k2, self.st.grid.ch[1], p.alpha2),
                     y: r.y + (next.y - r.y) * powf(s, 3.0 - p.alpha1.max(p.alpha2)),
                 }
             }
             1 | 2 => {
                 // F_i - F_i(t0) fitted by A t + B t^{1-a_i} (+ C t^2) through levels 1..n+1
                 // (times in units of h), y by a polynomial through levels 0..n+1
-                let n = self.st.n as usize;
+                let n = self.st.committed.n as usize;
                 let p = &self.st.params;
                 let u = n as f64 + s;
                 // levels 0..=n+1 (fixed-size: no allocation in the stepping loop)
@@ -2394,7 +2364,7 @@ impl Isolator {
     /// kink (dx = 0) the shape is linear.
     fn start_shape(&self, dx: [f64; 2]) -> [[f64; 2]; 3] {
         let p = &self.st.params;
-        let h = self.st.h;
+        let h = self.st.grid.h;
         let mut terms = [[1.0, 0.0], [1.0 - p.alpha1, 0.0], [1.0 - p.alpha2, 0.0]];
         for (i, (k, c, a)) in [(p.k1, p.c1, p.alpha1), (p.k2, p.c2, p.alpha2)].into_iter().enumerate() {
             terms[0][1] += dx[i] * k * h;
@@ -2424,7 +2394,8 @@ impl Isolator {
         let n = level as f64;
         let pw = |x: f64, e: f64| if x > 0.0 { powf(x, e) } else { 0.0 };
         self.st
-            .start_shape
+            .start
+            .shape
             .iter()
             .map(|&[b, c]| {
                 if c == 0.0 {
@@ -2450,9 +2421,9 @@ impl Isolator {
     /// not a multiple of `hb` still has every point on the grid; otherwise `hb`.
     fn first_grid_step(&self, dt: f64) -> f64 {
         // max_step / substeps (cached: no allocation in the stepping loop)
-        let hb = self.st.settings.max_step / self.st.substeps as f64;
+        let hb = self.st.settings.max_step / self.st.grid.substeps as f64;
         let k = (dt / hb).round();
-        if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.t0 + dt) {
+        if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.grid.t0 + dt) {
             return hb;
         }
         let h = dt / (dt / hb).ceil().max(1.0);
@@ -2465,18 +2436,18 @@ impl Isolator {
 
     /// The internal grid step h.
     pub fn grid_step(&self) -> f64 {
-        self.st.h
+        self.st.grid.h
     }
 
     /// Internal steps per max_step (`Settings::substeps`).
     pub fn substeps(&self) -> u64 {
-        self.st.substeps
+        self.st.grid.substeps
     }
 
     fn set_grid(&mut self, h: f64) {
         let p = &self.st.params;
-        self.st.h = h;
-        self.st.ch = [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)];
+        self.st.grid.h = h;
+        self.st.grid.ch = [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)];
         self.late = self.late_level();
     }
 
@@ -2486,9 +2457,9 @@ impl Isolator {
         let st = &self.st;
         let p = &st.params;
         let k = [spring(p, 0), spring(p, 1)];
-        let w_unknown = [st.ch[0] * self.kernel.el[0].w[0], st.ch[1] * self.kernel.el[1].w[0]];
+        let w_unknown = [st.grid.ch[0] * self.kernel.el[0].w[0], st.grid.ch[1] * self.kernel.el[1].w[0]];
         let slope = k[0] + w_unknown[0] + k[1] + w_unknown[1];
-        let h2 = st.h * st.h / 12.0;
+        let h2 = st.grid.h * st.grid.h / 12.0;
         let den = p.m + h2 * slope;
         let kal = [p.k1 + w_unknown[0], p.k2 + w_unknown[1]];
         LateLevel {
@@ -2498,8 +2469,8 @@ impl Isolator {
             inv_den: 1.0 / den,
             dydx: [h2 * kal[0] / den, h2 * kal[1] / den],
             kal,
-            input_limit: 1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.ch[0] + st.ch[1]) + p.m / (st.h * st.h)),
-            inv_h: 1.0 / st.h,
+            input_limit: 1e280 / (1.0 + p.k1 + p.k2 + 10.0 * (st.grid.ch[0] + st.grid.ch[1]) + p.m / (st.grid.h * st.grid.h)),
+            inv_h: 1.0 / st.grid.h,
         }
     }
 
@@ -2509,7 +2480,7 @@ impl Isolator {
     #[inline]
     fn is_late(&self) -> bool {
         let st = &self.st;
-        st.n >= CORRECTION_LEN as u64 && st.n >= st.kinks_until && st.settings.memory == Memory::Compressed
+        st.committed.n >= CORRECTION_LEN as u64 && st.committed.n >= st.kinks.until && st.settings.memory == Memory::Compressed
     }
 
     /// Solves and commits the late levels `n+1 ..= last` with the inputs `xin(t)` at their
@@ -2519,17 +2490,17 @@ impl Isolator {
     #[inline(always)]
     fn advance_late_at<W: Width>(&mut self, w: W, last: u64, xin: &impl Fn(f64) -> [f64; 2]) {
         debug_assert!(self.is_late());
-        let (t0, h) = (self.st.t0, self.st.h);
+        let (t0, h) = (self.st.grid.t0, self.st.grid.h);
         let c = self.late;
         let m = self.st.params.m;
-        let u0 = self.st.u0;
-        let ch = self.st.ch;
-        let (mut y, mut f) = (self.st.y, self.st.f);
-        let mut outs = self.st.outs;
+        let u0 = self.st.committed.u0;
+        let ch = self.st.grid.ch;
+        let (mut y, mut f) = (self.st.committed.y, self.st.committed.f);
+        let mut outs = self.st.committed.outs;
         let [k0, k1] = &self.kernel.el;
         let (k0, k1) = (&**k0, &**k1);
         let [m0, m1] = &mut self.st.mem;
-        let mut n = self.st.n;
+        let mut n = self.st.committed.n;
         while n < last {
             let x = xin(t0 + (n + 1) as f64 * h);
             let known = [ch[0] * m0.history_at(k0, w), ch[1] * m1.history_at(k1, w)];
@@ -2542,7 +2513,7 @@ impl Isolator {
             n += 1;
         }
         let st = &mut self.st;
-        (st.y, st.f, st.outs, st.n) = (y, f, outs, n);
+        (st.committed.y, st.committed.f, st.committed.outs, st.committed.n) = (y, f, outs, n);
     }
 
     /// [`Isolator::solve_level`] for the next level when it is late (see [`LateLevel`]):
@@ -2553,8 +2524,8 @@ impl Isolator {
         let c = &self.late;
         let el = &self.kernel.el;
         let memory = st.settings.memory;
-        let known = [st.ch[0] * st.mem[0].history(&el[0], memory, w), st.ch[1] * st.mem[1].history(&el[1], memory, w)];
-        let (y, v, force) = c.solve(x, known, st.y, st.f, st.u0, st.params.m);
+        let known = [st.grid.ch[0] * st.mem[0].history(&el[0], memory, w), st.grid.ch[1] * st.mem[1].history(&el[1], memory, w)];
+        let (y, v, force) = c.solve(x, known, st.committed.y, st.committed.f, st.committed.u0, st.params.m);
         Level { x, y, v, out: Outputs { f1: force[0], f2: force[1], y }, dydx: c.dydx, kal: c.kal, kx: c.kal }
     }
 
@@ -2562,15 +2533,15 @@ impl Isolator {
     #[cold]
     #[inline(never)]
     fn past_horizon(&self, dt: f64, t_end: f64, n_end: f64) -> Error {
-        let q = self.st.substeps as f64;
+        let q = self.st.grid.substeps as f64;
         Error::Step {
             dt,
             reason: format!(
                 "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
                 self.st.settings.horizon_steps,
-                self.st.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
+                self.st.grid.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
                 ((n_end + 1.0) / q).ceil(),
-                t_end - self.st.t0
+                t_end - self.st.grid.t0
             ),
         }
     }
@@ -2581,15 +2552,15 @@ impl Isolator {
     #[inline(never)]
     fn start_grid(&mut self, h: f64, input: &Input) {
         self.set_grid(h);
-        self.st.start_shape = self.start_shape(input.dx);
-        self.st.start_line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
-        self.st.start_slope = input.dx;
-        self.st.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
+        self.st.start.shape = self.start_shape(input.dx);
+        self.st.start.line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
+        self.st.kinks.start_slope = input.dx;
+        self.st.kinks.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
     }
 
     /// Time of grid level n.
     fn grid_time(&self, n: u64) -> f64 {
-        self.st.t0 + n as f64 * self.st.h
+        self.st.grid.t0 + n as f64 * self.st.grid.h
     }
 
     /// Integrates exactly to `time() + dt` with the inputs of [`Input`] over the step (held
@@ -2600,7 +2571,7 @@ impl Isolator {
     /// rounding of the sum; masters that know their communication points should call
     /// [`Isolator::step_to`] (points within [`snap_tolerance`] of a node are on it).
     pub fn step(&mut self, dt: f64, input: &Input) -> Result<Outputs, Error> {
-        self.step_to(self.st.t + dt, input)
+        self.step_to(self.st.now.t + dt, input)
     }
 
     /// Integrates exactly to the absolute time `t_end` (> time()), as [`Isolator::step`]; a
@@ -2628,13 +2599,13 @@ impl Isolator {
     /// [`Isolator::advance`] compiled for the vector width `w`.
     #[inline(always)]
     fn advance_at<W: Width>(&mut self, w: W, t_end: f64, input: &Input) -> Result<(), Error> {
-        let t_start = self.st.t;
+        let t_start = self.st.now.t;
         let dt = t_end - t_start;
         if !(dt.is_finite() && dt > 0.0) {
             return Err(bad_step_size(dt));
         }
-        let first = self.st.n == 0 && self.st.pending.is_none() && t_start == self.st.t0;
-        let h = if first { self.first_grid_step(dt) } else { self.st.h };
+        let first = self.st.committed.n == 0 && self.st.now.pending.is_none() && t_start == self.st.grid.t0;
+        let h = if first { self.first_grid_step(dt) } else { self.st.grid.h };
         let lim = self.input_limit();
         // the inputs are continued up to the grid node after t_end (a provisional level between
         // nodes, the first step's line x + x' h when it is shorter than the grid step)
@@ -2650,25 +2621,25 @@ impl Isolator {
         // a product (or quotient) rounded up to the next integer would put the node an ulp past
         // t_end + tol, so that case steps back (a branch out of line, not a select on the path)
         let inv_h = if first { 1.0 / h } else { self.late.inv_h };
-        let mut n_end = ((t_end - self.st.t0 + tol) * inv_h).floor();
-        if self.st.t0 + n_end * h > t_end + tol {
+        let mut n_end = ((t_end - self.st.grid.t0 + tol) * inv_h).floor();
+        if self.st.grid.t0 + n_end * h > t_end + tol {
             n_end = node_before(n_end);
         }
-        let q = self.st.substeps as f64;
+        let q = self.st.grid.substeps as f64;
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
             return Err(self.past_horizon(dt, t_end, n_end));
         }
         // the node's time from the float (an integer: grid_time's value without converting back)
-        let node_end = self.st.t0 + n_end * h;
+        let node_end = self.st.grid.t0 + n_end * h;
         let n_end = n_end as u64;
         if first {
             self.start_grid(h, input);
         }
-        let n_start = self.st.n + self.st.pending.is_some() as u64;
+        let n_start = self.st.committed.n + self.st.now.pending.is_some() as u64;
         // the master's slope now against the input model's at this node (n_start is the node's
         // level): kinks, and the end slope of the interval that led here
         let found = self.slope_jumps(t_start, input, n_start);
-        if let Some(p) = self.st.pending.take() {
+        if let Some(p) = self.st.now.pending.take() {
             // the master's value at this grid node is the input sample of its level (and the
             // end value of the interval that led to it)
             // the master's slope now against the end slope of the interval's input model: the
@@ -2676,19 +2647,19 @@ impl Isolator {
             // with a kink here (its slope change starts the kink correction instead)
             let g = self.end_slope_mismatch(&found);
             let lvl = if p.x == input.x && g == [0.0, 0.0] { p } else { self.pending_with(&p, input.x, g) };
-            if self.st.interval.is_some() {
+            if self.st.input.interval.is_some() {
                 self.apply_interval(input.x, p.x, g);
             }
             self.commit_at(w, lvl);
         }
-        self.st.interval = None;
+        self.st.input.interval = None;
         self.resp_kind = RespKind::None;
         self.close_jumps(&found);
         self.detect_kink(&found, input.ddx);
         if first {
-            self.st.open_jumps = OpenJumps::Start;
+            self.st.kinks.open = OpenJumps::Start;
         }
-        self.st.last_input = Some((t_start, *input));
+        self.st.input.last = Some((t_start, *input));
         let xin = |t: f64| {
             let tau = t - t_start;
             [
@@ -2697,42 +2668,42 @@ impl Isolator {
             ]
         };
         let on_grid = t_end - node_end <= tol;
-        let last_commit = if on_grid && n_end > self.st.n { n_end - 1 } else { n_end };
-        while self.st.n < last_commit {
+        let last_commit = if on_grid && n_end > self.st.committed.n { n_end - 1 } else { n_end };
+        while self.st.committed.n < last_commit {
             if self.is_late() {
                 // the run of late levels: solve and commit without the start-up, kink and
                 // memory-mode branches (`advance_late_at`)
                 self.advance_late_at(w, last_commit, &xin);
                 break;
             }
-            let lvl = self.solve_at(w, xin(self.grid_time(self.st.n + 1)));
+            let lvl = self.solve_at(w, xin(self.grid_time(self.st.committed.n + 1)));
             self.commit_at(w, lvl);
         }
-        self.st.between = None;
-        self.st.cur = if on_grid && n_end > self.st.n {
+        self.st.now.between = None;
+        self.st.now.out = if on_grid && n_end > self.st.committed.n {
             let Level { x, y, v, out, dydx, kal, kx } = self.solve_at(w, xin(node_end));
             // field by field (every field: the pattern above is exhaustive): moved whole, the
             // level was copied through the stack with 64-byte loads of narrower stores (a failed
             // store forwarding, ~6% of a step)
-            let p = self.st.pending.get_or_insert_with(Level::default);
+            let p = self.st.now.pending.get_or_insert_with(Level::default);
             (p.x, p.y, p.v, p.out, p.dydx, p.kal, p.kx) = (x, y, v, out, dydx, kal, kx);
             out
         } else if on_grid {
-            self.st.outs[2]
+            self.st.committed.outs[2]
         } else {
-            let prov = self.solve_at(w, xin(self.grid_time(self.st.n + 1)));
-            let s = (t_end - self.grid_time(self.st.n)) / h;
-            self.st.between = Some((prov, s));
+            let prov = self.solve_at(w, xin(self.grid_time(self.st.committed.n + 1)));
+            let s = (t_end - self.grid_time(self.st.committed.n)) / h;
+            self.st.now.between = Some((prov, s));
             self.dense_output(prov.out, s)
         };
-        let levels = self.st.n + self.st.pending.is_some() as u64 - n_start;
-        if self.st.pending.is_some() && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
+        let levels = self.st.committed.n + self.st.now.pending.is_some() as u64 - n_start;
+        if self.st.now.pending.is_some() && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
             let iv = Interval { n_start, t_a: t_start, input: *input };
             self.response_for(&iv);
-            self.st.interval = Some(iv);
+            self.st.input.interval = Some(iv);
         }
-        self.st.t = t_end;
-        self.st.x_now = xin(t_end);
+        self.st.now.t = t_end;
+        self.st.now.x = xin(t_end);
         Ok(())
     }
 }
@@ -2786,7 +2757,7 @@ mod tests {
         let inp = |t: f64| Input { x: [2e-4 * sin(w * t), 1e-4 * sin(0.3 * w * t)], dx: [2e-4 * w * cos(w * t), 0.3e-4 * w * cos(0.3 * w * t)], ..Input::default() };
         let check = |iso: &Isolator, what: &str| {
             let jac = iso.feedthrough();
-            let x = iso.st.x_now;
+            let x = iso.st.now.x;
             for j in 0..2 {
                 let dlt = 1e-6;
                 let mut xp = x;
@@ -2847,7 +2818,7 @@ mod tests {
             let sl = [Some(dx(n as f64 * h)), Some(0.0)];
             type Case<'a> = (&'a str, [[f64; 2]; 3], Box<dyn Fn([f64; 2]) -> Outputs + 'a>, [f64; 2]);
             let cases: [Case; 2] = [
-                ("value only", iso.feedthrough(), Box::new(|xx| iso.outputs_with(xx)), iso.st.x_now),
+                ("value only", iso.feedthrough(), Box::new(|xx| iso.outputs_with(xx)), iso.st.now.x),
                 ("value and slope", iso.feedthrough_with_slopes(xb, sl), Box::new(|xx| iso.outputs_with_slopes(xx, sl)), xb),
             ];
             let raw = iso.scheme_feedthrough();
