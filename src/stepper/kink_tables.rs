@@ -26,7 +26,9 @@
 //! start-up and kink handling as a real kink, which has all of them), and the exact response
 //! to `t^p/p!` (`RampResponse::power`).
 
-use super::isolator::{ElementMemory, Input, Isolator, Outputs, Settings};
+use super::isolator::{Input, Isolator, Outputs};
+use super::memory::ElementMemory;
+use super::settings::{Memory, Settings};
 use crate::params::Params;
 use crate::ramp_response::RampResponse;
 use std::sync::{Arc, Mutex, MutexGuard, Weak};
@@ -237,7 +239,7 @@ fn cache() -> MutexGuard<'static, Cache> {
 }
 
 fn key(p: &Params, s: &Settings) -> Key {
-    let memory = matches!(s.memory, super::isolator::Memory::Full) as u64;
+    let memory = matches!(s.memory, Memory::Full) as u64;
     (p.as_array().map(f64::to_bits), [s.max_step.to_bits(), s.horizon_steps.to_bits(), memory])
 }
 

@@ -135,7 +135,7 @@ pub fn trapezoid_modes(a: f64, order: usize, recent: usize, horizon: f64) -> Vec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stepper::isolator::RECENT;
+    use crate::stepper::kernel::RECENT;
     use crate::stepper::weights::weights;
 
     fn check(a: f64, order: usize, recent: usize, horizon: f64, nmax: usize) -> f64 {

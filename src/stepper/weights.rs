@@ -60,6 +60,22 @@ pub fn weights(a: f64, order: usize, n: usize) -> Vec<f64> {
     r.w
 }
 
+/// Order of the BDF formula behind the convolution quadrature of `D^alpha`.
+///
+/// CQ is stable when the sector `|arg s| <= alpha pi/2` that `s^alpha` maps the right
+/// half-plane into lies inside the A(theta) stability sector of the BDF method (Lubich 1986):
+/// BDF4 (theta = 73.35 deg) up to alpha = 0.81, BDF3 (86.03 deg) up to 0.95, BDF2
+/// (A-stable) always. With a margin: order 4 for alpha <= 0.75, 3 for alpha <= 0.9, else 2.
+pub fn bdf_order(alpha: f64) -> usize {
+    if alpha <= 0.75 {
+        4
+    } else if alpha <= 0.9 {
+        3
+    } else {
+        2
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

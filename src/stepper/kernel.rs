@@ -1,0 +1,186 @@
+//! The immutable tables of an instance (`Kernel`): per element the convolution-quadrature
+//! weights, the starting weights, the kink errors of the quadrature and Numerov's start-up
+//! residuals, and the far-history modes (`ElementKernel`), shared between instances with the
+//! same order and horizon; plus the kink tables handed in by the constructor
+//! (`calibration.rs`). Never serialized: rebuilt from parameters and settings.
+
+use super::kink_tables::{self, KinkTables};
+use super::lanes::{detect_simd, Aligned, Simd, LANES};
+use super::soe::far_modes;
+use super::starting_weights::starting_weights;
+use super::weights::{bdf_order, WeightRecursion};
+use crate::elementary::{exp, exp_m1, powf};
+use crate::params::Params;
+use crate::special::gamma;
+use std::sync::Arc;
+use super::settings::*;
+use super::start_up::*;
+use super::interval::*;
+
+/// Number of exact recent weights `L`. The far-history modes start at lag L+1: their
+/// highest rate is `SOE_HIGH_EXPONENT/(L+1)`, so a smaller L needs more modes for the fast
+/// part of the kernel and a larger one a longer dot product. The branch-cut form of the
+/// weights behind the modes (`soe.rs`) drops an `O(R^{-j})` part, `R` = 1.78 for BDF4, so L
+/// must keep `R^{-(L+1)}` below the modes' own ~3e-9: at L = 32 it is 5.6e-9 and the
+/// accuracy tests move (preloaded sine 4.5e-9 -> 2.6e-8 of peak), at L = 40 it is 5e-11 and
+/// they do not (4th digit). 40 against 64 (measured before the Gauss compression of the slow
+/// modes, `soe.rs`): 71 instead of 70 modes (both 9 vectors of LANES; now 56, 7 vectors) and 5
+/// vectors in the dot product instead of 8, 70 -> 62 ns per internal step.
+/// L = 41 = 1 + 40: the newest value's term `omega_1 v_n` is added apart from the dot product
+/// over the 40 older ones (whole vectors of LANES), so only one multiply and add of the
+/// history sum wait for `v_n` (the dot product and the modes run beside the step before;
+/// `ElementMemory::history_at`).
+pub const RECENT: usize = 41;
+
+ const _: () = assert!((RECENT - 1).is_multiple_of(LANES));
+
+/// Number of levels over which the starting-weight and kink corrections of the convolution
+/// quadrature are applied: they decay like `n^{-1-a}` (at n = 1024 to ~1e-3 of the first);
+/// what is dropped there is below the scheme's own error (the accuracy tests, which see
+/// every communication point, show no step at level 1025). Longer costs a table row per level.
+pub const CORRECTION_LEN: usize = 1024;
+
+/// Immutable tables of one fractional element: they depend only on the order `a` and the
+/// design horizon, so instances with equal orders and horizons share them (`shared_kernel`).
+#[derive(Debug)]
+pub(super) struct ElementKernel {
+    pub(super) a: f64,
+    /// BDF order of the convolution quadrature (`bdf_order`)
+    pub(super) order: usize,
+    /// `omega_0 ..= omega_L`
+    pub(super) w: Vec<f64>,
+    /// `2/Gamma(3-a) - 1/Gamma(2-a)`: the level-1 quadrature error on `(t/h)^2`
+    pub(super) curv1: f64,
+    /// `omega_0 ..= omega_{MAX_CORRECTED_LEVELS}` (the interval responses)
+    pub(super) w_long: Vec<f64>,
+    /// `E_1(m)`, m = 1..=CORRECTION_LEN: the quadrature's error on a kink `(t - t_k)_+` at
+    /// m steps after it, in units of `h^{1-a}` (see `Kink`)
+    pub(super) kink_cq: Vec<f64>,
+    /// `R_m(1 - a) / Gamma(2 - a)`, m = 1..=START_LEN: Numerov's residual on the
+    /// acceleration `((t - t_k)/h)^{1-a}/Gamma(2-a)` that a kink gives through the fractional
+    /// element
+    pub(super) kink_numerov: Vec<f64>,
+    /// starting weights `(W_{n,1}, W_{n,2})` on `(v_1, v_2)` (n = 1..=CORRECTION_LEN at
+    /// index n-1), dimensionless
+    pub(super) corr: Vec<[f64; 2]>,
+    /// far-history coefficients `c_k e^{-(L+1) x_k}`
+    pub(super) far_c: Aligned,
+    /// `d_k = -expm1(-x_k)`
+    pub(super) far_d: Aligned,
+    /// vector width of the CPU (same arithmetic at every width)
+    pub(super) simd: Simd,
+}
+
+impl ElementKernel {
+    pub(super) fn new(a: f64, horizon: f64) -> Self {
+        let order = bdf_order(a);
+        let mut rec = WeightRecursion::new(a, order);
+        rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
+        let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
+        let modes = far_modes(a, order, RECENT, horizon);
+        let far_c: Vec<f64> = modes.iter().map(|m| m.c * exp(-(RECENT as f64 + 1.0) * m.x)).collect();
+        let far_d: Vec<f64> = modes.iter().map(|m| -exp_m1(-m.x)).collect();
+        // padded to whole vector lanes with inert modes (N = v each step, weight 0)
+        let (far_c, far_d) = (Aligned::padded(&far_c, 0.0), Aligned::padded(&far_d, 1.0));
+        let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
+        let g = gamma(2.0 - a);
+        let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a) / g).collect();
+        ElementKernel {
+            a,
+            order,
+            curv1: 2.0 / gamma(3.0 - a) - 1.0 / gamma(2.0 - a),
+            kink_cq,
+            kink_numerov,
+            w: rec.w[..=RECENT].to_vec(),
+            w_long: rec.w[..=MAX_CORRECTED_LEVELS].to_vec(),
+            corr,
+            far_c,
+            far_d,
+            simd: detect_simd(),
+        }
+    }
+}
+
+/// `E_1(n) = n^{1-a}/Gamma(2-a) - sum_{m<n} omega_m (n-m)`: exact minus convolution
+/// quadrature of `D^a` on `v = t/h` at level n (units `h^{1-a}`; the first of Lubich's
+/// starting-weight errors, `starting_weights.rs`).
+pub(super) fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
+    // sum_{m<n} omega_m (n - m) = n sum_{m<n} omega_m - sum_{m<n} m omega_m (running sums)
+    let (mut sa, mut sb) = (0.0, 0.0);
+    let g = gamma(2.0 - a);
+    (1..=len)
+        .map(|n| {
+            sa += w[n - 1];
+            sb += (n - 1) as f64 * w[n - 1];
+            powf(n as f64, 1.0 - a) / g - (n as f64 * sa - sb)
+        })
+        .collect()
+}
+
+/// The tables for order `a` and design horizon `horizon` [internal steps], shared between
+/// all live instances that use the same pair (weights and modes are immutable; building them
+/// costs ~0.1 ms and ~13 kB per element). The cache holds weak references, so tables are
+/// freed with the last instance that uses them.
+pub(super) type KernelCache = Vec<((u64, u64), std::sync::Weak<ElementKernel>)>;
+
+pub(super) static KERNEL_CACHE: std::sync::Mutex<KernelCache> = std::sync::Mutex::new(Vec::new());
+
+pub(super) fn kernel_cache() -> std::sync::MutexGuard<'static, KernelCache> {
+    // a poisoned lock only means another thread panicked while holding it; the cache is a
+    // plain list of weak references and stays consistent
+    KERNEL_CACHE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The orders of the element tables in the shared cache (for tests and diagnostics).
+pub fn cached_kernels() -> Vec<f64> {
+    kernel_cache().iter().map(|((a, _), _)| f64::from_bits(*a)).collect()
+}
+
+pub(super) fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+    let key = (a.to_bits(), horizon.to_bits());
+    let mut cache = kernel_cache();
+    cache.retain(|(_, w)| w.strong_count() > 0);
+    if let Some(k) = cache.iter().find(|(k, _)| *k == key).and_then(|(_, w)| w.upgrade()) {
+        return k;
+    }
+    let k = Arc::new(ElementKernel::new(a, horizon));
+    cache.push((key, Arc::downgrade(&k)));
+    k
+}
+
+/// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
+#[derive(Debug)]
+pub(super) struct Kernel {
+    pub(super) el: [Arc<ElementKernel>; 2],
+    /// the scheme's error after a kink (`kink_tables.rs`), added to the outputs; `None` for
+    /// the probes that measure it and where the exact ramp response is not available
+    pub(super) kinks: Option<Arc<KinkTables>>,
+}
+
+impl Drop for Kernel {
+    /// Tables that no other instance uses leave the cache with this instance, so nothing
+    /// outlives the last instance (a weak reference would keep the allocation alive).
+    fn drop(&mut self) {
+        if let Some(t) = &self.kinks {
+            kink_tables::release(t);
+        }
+        let mut cache = kernel_cache();
+        cache.retain(|(_, w)| {
+            let mine = self.el.iter().any(|e| {
+                let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
+                std::ptr::eq(w.as_ptr(), Arc::as_ptr(e)) && Arc::strong_count(e) == own
+            });
+            !mine && w.strong_count() > 0
+        });
+        if cache.is_empty() {
+            *cache = Vec::new();
+        }
+    }
+}
+
+pub(super) fn build_kernel(p: &Params, s: &Settings, substeps: u64, with_kink_tables: bool) -> Kernel {
+    // the design horizon in internal steps: horizon_steps counts steps of max_step
+    let horizon = s.horizon_steps * substeps as f64;
+    let kinks = if with_kink_tables { kink_tables::shared(p, s) } else { None };
+    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)], kinks }
+}
