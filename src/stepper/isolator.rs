@@ -35,79 +35,41 @@
 //! (`snap_tolerance`); points genuinely between nodes get dense output from a provisional
 //! level n+1. Grid times are `t0 + n h` from integers, so nothing accumulates.
 
-use super::lanes::{run, AtWidth, Width};
-use crate::elementary::powf;
+
+use super::grid::Grid;
+use super::input_model::InputModel;
+use super::interval::Responses;
+use super::kernel::{build_kernel, ElementKernel, Kernel};
+use super::kink_tables::KinkTables;
+use super::kinks::KinkRegistry;
+use super::level::{Committed, Equations, LateLevel};
+use super::memory::ElementMemory;
+use super::settings::Settings;
+use super::start_up::StartUp;
+use super::state::{IsolatorState, Now};
 use crate::error::Error;
 use crate::params::Params;
-use crate::tolerances::{GRID_SNAP, GRID_SNAP_MAX, GRID_SNAP_TIME_REL};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
-use super::settings::*;
-use super::kernel::*;
-use super::memory::*;
-use super::level::*;
-use super::interval::*;
-use super::kinks::*;
-use super::state::*;
 
-/// Sleeve displacements at the start of a step and their first and second time
-/// derivatives: over the step the inputs are the Taylor polynomial
-/// `x(t) = x + dx (t - t_s) + ddx (t - t_s)^2 / 2` (held inputs: `dx = ddx = 0`).
-#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
-pub struct Input {
-    pub x: [f64; 2],
-    pub dx: [f64; 2],
-    pub ddx: [f64; 2],
-}
-
-/// Forces on the sleeves and displacement of the internal mass.
-#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
-pub struct Outputs {
-    pub f1: f64,
-    pub f2: f64,
-    pub y: f64,
-}
-
-/// [`Isolator::advance`] at the CPU's vector width (`lanes::run`): the whole step, from its
-/// checks to the pending level, is compiled for the width, so the dot products and mode
-/// updates of its levels inline into it and the scalar code gets the width's instructions
-/// too (one dispatch per call instead of one per sum).
-struct Advance<'a> {
-    pub(super) iso: &'a mut Isolator,
-    pub(super) t_end: f64,
-    pub(super) input: &'a Input,
-}
-
-impl AtWidth for Advance<'_> {
-    type Out = Result<(), Error>;
-    #[inline(always)]
-    fn at<W: Width>(self, w: W) -> Result<(), Error> {
-        self.iso.advance_at(w, self.t_end, self.input)
-    }
-}
+pub use super::values::{Input, Outputs};
 
 /// The stepper: parameters, settings and state of one bushing. A plain value: `Clone`,
-/// serde (`IsolatorState` plus tables rebuilt on load), deterministic.
+/// serde (`IsolatorState` plus tables rebuilt on load, `calibration.rs`), deterministic.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(try_from = "IsolatorState", into = "IsolatorState")]
 pub struct Isolator {
     pub(super) st: IsolatorState,
     pub(super) kernel: Arc<Kernel>,
-    /// the response of intervals after the start-up, which depends only on their length:
-    /// computed once per length, used by every such interval
-    pub(super) steady: IntervalResponse,
-    /// the response of an interval that is not steady (the first ones, off-node starts)
-    pub(super) own: IntervalResponse,
-    /// which of the two belongs to `st.input.interval` (rebuilt from it on restore); the buffers
-    /// are reused, so no interval allocates once they have their size
-    pub(super) resp_kind: RespKind,
+    /// the responses of sub-stepped communication intervals (derived, rebuilt on restore)
+    pub(super) responses: Responses,
     /// the level coefficients after the start-up (from parameters and grid)
     pub(super) late: LateLevel,
 }
 
 impl Clone for Isolator {
     fn clone(&self) -> Self {
-        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), steady: self.steady.clone(), own: self.own.clone(), resp_kind: self.resp_kind, late: self.late }
+        Isolator { st: self.st.clone(), kernel: self.kernel.clone(), responses: self.responses.clone(), late: self.late }
     }
     /// Reuses the history buffers (no allocation for a rollback into an existing copy).
     fn clone_from(&mut self, src: &Self) {
@@ -115,9 +77,7 @@ impl Clone for Isolator {
         if !Arc::ptr_eq(&self.kernel, &src.kernel) {
             self.kernel = src.kernel.clone();
         }
-        self.steady.clone_from(&src.steady);
-        self.own.clone_from(&src.own);
-        self.resp_kind = src.resp_kind;
+        self.responses.clone_from_responses(&src.responses);
         self.late = src.late;
     }
 }
@@ -134,55 +94,7 @@ impl From<Isolator> for IsolatorState {
     }
 }
 
-/// Snapping tolerance of the grid: a time within this of grid node is on it. Masters' points
-/// carry rounding: relative to the step (`GRID_SNAP h`) and to the time itself
-/// (`GRID_SNAP_TIME_REL |t|`: `t += H` accumulated over many steps, `t0 + n H` at a large
-/// start time); capped at `GRID_SNAP_MAX h`, beyond which a point is genuinely between nodes.
-pub fn snap_tolerance(h: f64, t: f64) -> f64 {
-    (GRID_SNAP * h + GRID_SNAP_TIME_REL * t.abs()).min(GRID_SNAP_MAX * h)
-}
-
-/// The grid node before `n` (for [`Isolator::advance`]'s rare step back, out of line).
-#[cold]
-#[inline(never)]
-fn node_before(n: f64) -> f64 {
-    n - 1.0
-}
-
-// The step's refusals, out of line (`#[cold]`): the checks of every step stay a few compares
-// and branches, the messages' formatting away from them.
-#[cold]
-#[inline(never)]
-fn bad_step_size(dt: f64) -> Error {
-    Error::Step { dt, reason: "the step size must be finite and > 0".into() }
-}
-
-#[cold]
-#[inline(never)]
-fn inputs_out_of_reach(dt: f64, input: &Input, lim: f64) -> Error {
-    for (name, v) in [
-        ("x1", input.x[0]),
-        ("x2", input.x[1]),
-        ("der(x1)", input.dx[0]),
-        ("der(x2)", input.dx[1]),
-        ("der(x1, 2)", input.ddx[0]),
-        ("der(x2, 2)", input.ddx[1]),
-    ] {
-        if let Err(e) = check_finite(name, v) {
-            return e;
-        }
-    }
-    Error::Step {
-        dt,
-        reason: format!(
-            "the inputs reach {:e} m over the step: at most {:e} m (beyond, the forces would overflow)",
-            input.x[0].abs().max(input.x[1].abs()) + dt * input.dx[0].abs().max(input.dx[1].abs()),
-            lim
-        ),
-    }
-}
-
-fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
+pub(super) fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
     if v.is_finite() {
         Ok(())
     } else {
@@ -191,46 +103,30 @@ fn check_finite(name: &'static str, v: f64) -> Result<(), Error> {
 }
 
 impl Isolator {
-    pub(super) fn build(p: &Params, s: &Settings, t0: f64, x1: f64, x2: f64, with_kink_tables: bool) -> Result<Isolator, Error> {
+    /// [`Isolator::new`] with the kink tables `kinks` (measured above the stepper,
+    /// `calibration.rs`; `None` for the probes that measure them).
+    pub(super) fn with_kink_tables(p: &Params, s: &Settings, t0: f64, x1: f64, x2: f64, kinks: Option<Arc<KinkTables>>) -> Result<Isolator, Error> {
         s.validate(p)?;
         check_finite("start time", t0)?;
         check_finite("x1", x1)?;
         check_finite("x2", x2)?;
         let substeps = s.substeps(p);
-        let h = s.max_step / substeps as f64;
-        let kernel = Arc::new(build_kernel(p, s, substeps, with_kink_tables));
+        let kernel = Arc::new(build_kernel(p, s, substeps, kinks));
         // the static equilibrium, written once (Params::equilibrium)
         let [f1, f2, y0] = p.equilibrium(x1, x2);
         let rest = Outputs { f1, f2, y: y0 };
-        let nm = kernel.el[0].far_c.len();
-        let nm2 = kernel.el[1].far_c.len();
         let st = IsolatorState {
             params: *p,
             settings: *s,
-            grid: Grid { t0, h, ch: [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)], substeps },
-            start: StartUp { shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]], f_first: 0.0, line: [x1, x2] },
+            grid: Grid::new(p, t0, s.max_step, substeps),
+            start: StartUp::at_rest([x1, x2]),
             committed: Committed { n: 0, u0: [y0 - x1, y0 - x2], y: [y0, y0], f: [0.0, 0.0], outs: [rest; 3] },
             now: Now { t: t0, x: [x1, x2], out: rest, pending: None, between: None },
             input: InputModel { interval: None, last: None },
-            kinks: KinkRegistry {
-                start_slope: [0.0; 2],
-                start_higher: [[0.0; 2]; 2],
-                open: OpenJumps::None,
-                slots: [Kink::default(); MAX_KINKS],
-                prev_jump: None,
-                until: 0,
-            },
-            mem: [ElementMemory::new(nm), ElementMemory::new(nm2)],
+            kinks: KinkRegistry::none(),
+            mem: [ElementMemory::new(kernel.el[0].far_c.len()), ElementMemory::new(kernel.el[1].far_c.len())],
         };
-        let iso = Isolator {
-            st,
-            kernel,
-            steady: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
-            own: IntervalResponse::with_capacity(PREALLOCATED_LEVELS),
-            resp_kind: RespKind::None,
-            late: LateLevel::default(),
-        };
-        let iso = Isolator { late: iso.late_level(), ..iso };
+        let iso = Isolator::from_parts(st, kernel);
         // the same bound as every step's inputs: the initial forces stay far from overflow
         let lim = iso.input_limit();
         for (name, v) in [("x1", x1), ("x2", x2)] {
@@ -239,6 +135,26 @@ impl Isolator {
             }
         }
         Ok(iso)
+    }
+
+    /// An isolator from a checked state and its tables: the derived parts rebuilt (the late
+    /// level's coefficients, the pending interval's response).
+    pub(super) fn from_parts(st: IsolatorState, kernel: Arc<Kernel>) -> Isolator {
+        let late = LateLevel::new(&st.params, &st.grid, &kernel.el);
+        let mut iso = Isolator { st, kernel, responses: Responses::new(), late };
+        if let Some(iv) = iso.st.input.interval {
+            let n = iso.st.committed.n;
+            let memory = iso.st.settings.memory;
+            let eq = Equations { p: &iso.st.params, grid: &iso.st.grid, el: &iso.kernel.el, start: &iso.st.start };
+            iso.responses.prepare(&eq, memory, n, &iv);
+        }
+        iso
+    }
+
+    /// What the equations of a level read (`level.rs`).
+    #[inline(always)]
+    pub(super) fn equations(&self) -> Equations<'_> {
+        Equations { p: &self.st.params, grid: &self.st.grid, el: &self.kernel.el, start: &self.st.start }
     }
 
     /// The largest input displacement [m] (value plus its continuation over a step) the
@@ -262,22 +178,18 @@ impl Isolator {
     pub fn time(&self) -> f64 {
         self.st.now.t
     }
-
     /// The parameters.
     pub fn params(&self) -> &Params {
         &self.st.params
     }
-
     /// The settings.
     pub fn settings(&self) -> &Settings {
         &self.st.settings
     }
-
     /// Committed internal grid steps so far.
     pub fn internal_steps(&self) -> u64 {
         self.st.committed.n + self.st.now.pending.is_some() as u64
     }
-
     /// Number of far-history modes per element (without the padding to whole vector lanes).
     pub fn modes(&self) -> [usize; 2] {
         let n = |k: &ElementKernel| k.far_c.iter().zip(k.far_d.iter()).filter(|(c, d)| !(**c == 0.0 && **d == 1.0)).count();
@@ -286,12 +198,7 @@ impl Isolator {
 
     /// Bytes of state of this instance (inline + heap, tables included).
     pub fn state_bytes(&self) -> usize {
-        let mem: usize = self
-            .st
-            .mem
-            .iter()
-            .map(|m| 8 * (m.ring.capacity() + m.all.capacity() + m.all_w.capacity()) + m.modes.capacity_bytes())
-            .sum();
+        let mem: usize = self.st.mem.iter().map(|m| 8 * (m.ring.capacity() + m.all.capacity() + m.all_w.capacity()) + m.modes.capacity_bytes()).sum();
         // tables shared with other instances count once per instance here (an upper bound)
         let ker: usize = self
             .kernel
@@ -311,185 +218,14 @@ impl Isolator {
     pub fn substeps(&self) -> u64 {
         self.st.grid.substeps
     }
-
-    pub(super) fn set_grid(&mut self, h: f64) {
-        let p = &self.st.params;
-        self.st.grid.h = h;
-        self.st.grid.ch = [p.c1 * powf(h, -p.alpha1), p.c2 * powf(h, -p.alpha2)];
-        self.late = self.late_level();
-    }
-
-    /// [`Isolator::advance`]'s refusal of a run past the design horizon (out of line).
-    #[cold]
-    #[inline(never)]
-    fn past_horizon(&self, dt: f64, t_end: f64, n_end: f64) -> Error {
-        let q = self.st.grid.substeps as f64;
-        Error::Step {
-            dt,
-            reason: format!(
-                "the run to t = {t_end:e} s would pass the design horizon of the compressed memory ({:e} steps of max_step, up to t = {:e} s); a horizon of at least {:e} steps ({:e} s) is needed",
-                self.st.settings.horizon_steps,
-                self.st.grid.t0 + self.st.settings.horizon_steps * self.st.settings.max_step,
-                ((n_end + 1.0) / q).ceil(),
-                t_end - self.st.grid.t0
-            ),
-        }
-    }
-
-    /// Time of grid level n.
-    pub(super) fn grid_time(&self, n: u64) -> f64 {
-        self.st.grid.t0 + n as f64 * self.st.grid.h
-    }
-
-    /// Integrates exactly to `time() + dt` with the inputs of [`Input`] over the step (held
-    /// inputs: `dx = ddx = 0`). Internal steps are the grid steps h (module doc); a final
-    /// point between grid nodes gets dense output.
-    ///
-    /// The time is `time() + dt` in floating point, so a long run of `step` calls carries the
-    /// rounding of the sum; masters that know their communication points should call
-    /// [`Isolator::step_to`] (points within [`snap_tolerance`] of a node are on it).
-    pub fn step(&mut self, dt: f64, input: &Input) -> Result<Outputs, Error> {
-        self.step_to(self.st.now.t + dt, input)
-    }
-
-    /// Integrates exactly to the absolute time `t_end` (> time()), as [`Isolator::step`]; a
-    /// master that computes its communication points as `t0 + k H` passes them here so no
-    /// rounding accumulates in the time either.
-    pub fn step_to(&mut self, t_end: f64, input: &Input) -> Result<Outputs, Error> {
-        self.advance(t_end, input)?;
-        Ok(self.outputs())
-    }
-
-    /// [`Isolator::step_to`] without computing the outputs at `t_end` (for callers that read
-    /// them later with the master's values at the point, as the FMU does).
-    pub fn advance_to(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
-        self.advance(t_end, input)
-    }
-
-    /// The step of [`Isolator::step_to`] and [`Isolator::advance_to`], at the CPU's vector
-    /// width ([`Advance`]: one call per step into the width's entry point of `lanes::run`,
-    /// which as a target-feature function is not inlined into its callers).
-    #[inline(always)]
-    fn advance(&mut self, t_end: f64, input: &Input) -> Result<(), Error> {
-        run(self.kernel.el[0].simd, Advance { iso: self, t_end, input })
-    }
-
-    /// [`Isolator::advance`] compiled for the vector width `w`.
-    #[inline(always)]
-    fn advance_at<W: Width>(&mut self, w: W, t_end: f64, input: &Input) -> Result<(), Error> {
-        let t_start = self.st.now.t;
-        let dt = t_end - t_start;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(bad_step_size(dt));
-        }
-        let first = self.st.committed.n == 0 && self.st.now.pending.is_none() && t_start == self.st.grid.t0;
-        let h = if first { self.first_grid_step(dt) } else { self.st.grid.h };
-        let lim = self.input_limit();
-        // the inputs are continued up to the grid node after t_end (a provisional level between
-        // nodes, the first step's line x + x' h when it is shorter than the grid step)
-        let span = dt + h;
-        let reach = |i: usize| (input.x[i].abs() + span * (input.dx[i].abs() + 0.5 * span * input.ddx[i].abs())) <= lim;
-        if !(reach(0) && reach(1)) {
-            return Err(inputs_out_of_reach(dt, input, lim));
-        }
-        // every check before any change of the state: a rejected step leaves it as it was
-        let tol = snap_tolerance(h, t_end);
-        // the grid node at or before t_end + tol: a multiply by 1/h and a floor, not a division
-        // and two integer conversions, since the inputs of the level solved there wait for it;
-        // a product (or quotient) rounded up to the next integer would put the node an ulp past
-        // t_end + tol, so that case steps back (a branch out of line, not a select on the path)
-        let inv_h = if first { 1.0 / h } else { self.late.inv_h };
-        let mut n_end = ((t_end - self.st.grid.t0 + tol) * inv_h).floor();
-        if self.st.grid.t0 + n_end * h > t_end + tol {
-            n_end = node_before(n_end);
-        }
-        let q = self.st.grid.substeps as f64;
-        if !(n_end + 1.0 <= self.st.settings.horizon_steps * q) {
-            return Err(self.past_horizon(dt, t_end, n_end));
-        }
-        // the node's time from the float (an integer: grid_time's value without converting back)
-        let node_end = self.st.grid.t0 + n_end * h;
-        let n_end = n_end as u64;
-        if first {
-            self.start_grid(h, input);
-        }
-        let n_start = self.st.committed.n + self.st.now.pending.is_some() as u64;
-        // the master's slope now against the input model's at this node (n_start is the node's
-        // level): kinks, and the end slope of the interval that led here
-        let found = self.slope_jumps(t_start, input, n_start);
-        if let Some(p) = self.st.now.pending.take() {
-            // the master's value at this grid node is the input sample of its level (and the
-            // end value of the interval that led to it)
-            // the master's slope now against the end slope of the interval's input model: the
-            // model becomes the Hermite polynomial through both samples, except for an input
-            // with a kink here (its slope change starts the kink correction instead)
-            let g = self.end_slope_mismatch(&found);
-            let lvl = if p.x == input.x && g == [0.0, 0.0] { p } else { self.pending_with(&p, input.x, g) };
-            if self.st.input.interval.is_some() {
-                self.apply_interval(input.x, p.x, g);
-            }
-            self.commit_at(w, lvl);
-        }
-        self.st.input.interval = None;
-        self.resp_kind = RespKind::None;
-        self.close_jumps(&found);
-        self.detect_kink(&found, input.ddx);
-        if first {
-            self.st.kinks.open = OpenJumps::Start;
-        }
-        self.st.input.last = Some((t_start, *input));
-        let xin = |t: f64| {
-            let tau = t - t_start;
-            [
-                input.x[0] + tau * (input.dx[0] + 0.5 * tau * input.ddx[0]),
-                input.x[1] + tau * (input.dx[1] + 0.5 * tau * input.ddx[1]),
-            ]
-        };
-        let on_grid = t_end - node_end <= tol;
-        let last_commit = if on_grid && n_end > self.st.committed.n { n_end - 1 } else { n_end };
-        while self.st.committed.n < last_commit {
-            if self.is_late() {
-                // the run of late levels: solve and commit without the start-up, kink and
-                // memory-mode branches (`advance_late_at`)
-                self.advance_late_at(w, last_commit, &xin);
-                break;
-            }
-            let lvl = self.solve_at(w, xin(self.grid_time(self.st.committed.n + 1)));
-            self.commit_at(w, lvl);
-        }
-        self.st.now.between = None;
-        self.st.now.out = if on_grid && n_end > self.st.committed.n {
-            let Level { x, y, v, out, dydx, kal, kx } = self.solve_at(w, xin(node_end));
-            // field by field (every field: the pattern above is exhaustive): moved whole, the
-            // level was copied through the stack with 64-byte loads of narrower stores (a failed
-            // store forwarding, ~6% of a step)
-            let p = self.st.now.pending.get_or_insert_with(Level::default);
-            (p.x, p.y, p.v, p.out, p.dydx, p.kal, p.kx) = (x, y, v, out, dydx, kal, kx);
-            out
-        } else if on_grid {
-            self.st.committed.outs[2]
-        } else {
-            let prov = self.solve_at(w, xin(self.grid_time(self.st.committed.n + 1)));
-            let s = (t_end - self.grid_time(self.st.committed.n)) / h;
-            self.st.now.between = Some((prov, s));
-            self.dense_output(prov.out, s)
-        };
-        let levels = self.st.committed.n + self.st.now.pending.is_some() as u64 - n_start;
-        if self.st.now.pending.is_some() && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS {
-            let iv = Interval { n_start, t_a: t_start, input: *input };
-            self.response_for(&iv);
-            self.st.input.interval = Some(iv);
-        }
-        self.st.now.t = t_end;
-        self.st.now.x = xin(t_end);
-        Ok(())
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use crate::elementary::{cos, exp, sin};
     use crate::stepper::weights::bdf_order;
+    use crate::stepper::settings::Memory;
+    use crate::stepper::memory::ElementMemory;
     use super::*;
 
     /// The compressed history against the full sum with the same exact weights over 1e6

@@ -4,18 +4,19 @@
 //! same order and horizon; plus the kink tables handed in by the constructor
 //! (`calibration.rs`). Never serialized: rebuilt from parameters and settings.
 
-use super::kink_tables::{self, KinkTables};
+use super::interval::MAX_CORRECTED_LEVELS;
+use super::kink_tables::{KinkTables, TABLES};
 use super::lanes::{detect_simd, Aligned, Simd, LANES};
+use super::settings::Settings;
+use super::shared::SharedCache;
 use super::soe::far_modes;
-use super::starting_weights::starting_weights;
+use super::start_up::{numerov_residual, START_LEN};
+use super::starting_weights::{cq_errors, starting_weights};
 use super::weights::{bdf_order, WeightRecursion};
-use crate::elementary::{exp, exp_m1, powf};
+use crate::elementary::{exp, exp_m1};
 use crate::params::Params;
 use crate::special::gamma;
 use std::sync::Arc;
-use super::settings::*;
-use super::start_up::*;
-use super::interval::*;
 
 /// Number of exact recent weights `L`. The far-history modes start at lag L+1: their
 /// highest rate is `SOE_HIGH_EXPONENT/(L+1)`, so a smaller L needs more modes for the fast
@@ -76,13 +77,13 @@ impl ElementKernel {
         let order = bdf_order(a);
         let mut rec = WeightRecursion::new(a, order);
         rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
-        let corr = starting_weights(&rec.w, a, CORRECTION_LEN);
+        let corr = starting_weights(&cq_errors(&rec.w, a, CORRECTION_LEN));
         let modes = far_modes(a, order, RECENT, horizon);
         let far_c: Vec<f64> = modes.iter().map(|m| m.c * exp(-(RECENT as f64 + 1.0) * m.x)).collect();
         let far_d: Vec<f64> = modes.iter().map(|m| -exp_m1(-m.x)).collect();
         // padded to whole vector lanes with inert modes (N = v each step, weight 0)
         let (far_c, far_d) = (Aligned::padded(&far_c, 0.0), Aligned::padded(&far_d, 1.0));
-        let kink_cq = kink_cq_errors(&rec.w, a, CORRECTION_LEN);
+        let kink_cq = cq_errors(&rec.w, a, CORRECTION_LEN).iter().map(|e| e[0]).collect();
         let g = gamma(2.0 - a);
         let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a) / g).collect();
         ElementKernel {
@@ -101,51 +102,19 @@ impl ElementKernel {
     }
 }
 
-/// `E_1(n) = n^{1-a}/Gamma(2-a) - sum_{m<n} omega_m (n-m)`: exact minus convolution
-/// quadrature of `D^a` on `v = t/h` at level n (units `h^{1-a}`; the first of Lubich's
-/// starting-weight errors, `starting_weights.rs`).
-pub(super) fn kink_cq_errors(w: &[f64], a: f64, len: usize) -> Vec<f64> {
-    // sum_{m<n} omega_m (n - m) = n sum_{m<n} omega_m - sum_{m<n} m omega_m (running sums)
-    let (mut sa, mut sb) = (0.0, 0.0);
-    let g = gamma(2.0 - a);
-    (1..=len)
-        .map(|n| {
-            sa += w[n - 1];
-            sb += (n - 1) as f64 * w[n - 1];
-            powf(n as f64, 1.0 - a) / g - (n as f64 * sa - sb)
-        })
-        .collect()
-}
-
-/// The tables for order `a` and design horizon `horizon` [internal steps], shared between
-/// all live instances that use the same pair (weights and modes are immutable; building them
-/// costs ~0.1 ms and ~13 kB per element). The cache holds weak references, so tables are
-/// freed with the last instance that uses them.
-pub(super) type KernelCache = Vec<((u64, u64), std::sync::Weak<ElementKernel>)>;
-
-pub(super) static KERNEL_CACHE: std::sync::Mutex<KernelCache> = std::sync::Mutex::new(Vec::new());
-
-pub(super) fn kernel_cache() -> std::sync::MutexGuard<'static, KernelCache> {
-    // a poisoned lock only means another thread panicked while holding it; the cache is a
-    // plain list of weak references and stays consistent
-    KERNEL_CACHE.lock().unwrap_or_else(|e| e.into_inner())
-}
+/// The element tables for order `a` and design horizon `horizon` [internal steps], shared
+/// between all live instances that use the same pair (weights and modes are immutable;
+/// building them costs ~0.1 ms and ~13 kB per element), keyed by the bits of the pair.
+static KERNELS: SharedCache<(u64, u64), ElementKernel> = SharedCache::new();
 
 /// The orders of the element tables in the shared cache (for tests and diagnostics).
 pub fn cached_kernels() -> Vec<f64> {
-    kernel_cache().iter().map(|((a, _), _)| f64::from_bits(*a)).collect()
+    KERNELS.keys().iter().map(|(a, _)| f64::from_bits(*a)).collect()
 }
 
-pub(super) fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
-    let key = (a.to_bits(), horizon.to_bits());
-    let mut cache = kernel_cache();
-    cache.retain(|(_, w)| w.strong_count() > 0);
-    if let Some(k) = cache.iter().find(|(k, _)| *k == key).and_then(|(_, w)| w.upgrade()) {
-        return k;
-    }
-    let k = Arc::new(ElementKernel::new(a, horizon));
-    cache.push((key, Arc::downgrade(&k)));
-    k
+fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+    let built = KERNELS.get_or_build((a.to_bits(), horizon.to_bits()), || Some(ElementKernel::new(a, horizon)));
+    built.expect("ElementKernel::new always gives tables")
 }
 
 /// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
@@ -158,29 +127,24 @@ pub(super) struct Kernel {
 }
 
 impl Drop for Kernel {
-    /// Tables that no other instance uses leave the cache with this instance, so nothing
+    /// Tables that no other instance uses leave the caches with this instance, so nothing
     /// outlives the last instance (a weak reference would keep the allocation alive).
     fn drop(&mut self) {
         if let Some(t) = &self.kinks {
-            kink_tables::release(t);
+            TABLES.release(t, 1);
         }
-        let mut cache = kernel_cache();
-        cache.retain(|(_, w)| {
-            let mine = self.el.iter().any(|e| {
-                let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
-                std::ptr::eq(w.as_ptr(), Arc::as_ptr(e)) && Arc::strong_count(e) == own
-            });
-            !mine && w.strong_count() > 0
-        });
-        if cache.is_empty() {
-            *cache = Vec::new();
+        for e in &self.el {
+            let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
+            KERNELS.release(e, own);
         }
     }
 }
 
-pub(super) fn build_kernel(p: &Params, s: &Settings, substeps: u64, with_kink_tables: bool) -> Kernel {
+/// The tables of an instance: the element kernels for the settings' design horizon and the
+/// kink tables measured above the stepper (`calibration.rs`), `None` for the probes that
+/// measure them and where the exact ramp response is not available.
+pub(super) fn build_kernel(p: &Params, s: &Settings, substeps: u64, kinks: Option<Arc<KinkTables>>) -> Kernel {
     // the design horizon in internal steps: horizon_steps counts steps of max_step
     let horizon = s.horizon_steps * substeps as f64;
-    let kinks = if with_kink_tables { kink_tables::shared(p, s) } else { None };
     Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)], kinks }
 }

@@ -4,11 +4,11 @@
 //! quadrature.
 
 use super::lanes::{full_sum, Aligned, Partial, Width, LANES};
-use super::weights::WeightRecursion;
+use super::weights::{bdf_order, WeightRecursion};
+use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use super::settings::*;
 use super::kernel::*;
-use super::isolator::*;
 
 /// History of `v = u - u(t0)` for one element.
 #[derive(Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -113,19 +113,48 @@ impl Clone for ElementMemory {
     }
 }
 
-impl Isolator {
-    /// The history a sequence `dv` of changes of `v` at levels 1..=dv.len() (the same for both
-    /// elements) leaves in each element's memory, pushed as the scheme pushes `v`: what turns
-    /// a probe's history into the exact one (`kink_tables.rs`).
-    pub(super) fn memory_delta(&self, dv: &[f64]) -> [ElementMemory; 2] {
-        let memory = self.st.settings.memory;
-        [0, 1].map(|i| {
-            let k = &self.kernel.el[i];
-            let mut m = ElementMemory::new(k.far_c.len());
-            for (j, &v) in dv.iter().enumerate() {
-                m.push(k, memory, v, j as u64 + 1, k.simd);
-            }
-            m
-        })
+/// The history a sequence `dv` of changes of `v` at levels 1..=dv.len() (the same for both
+/// elements) leaves in each element's memory, pushed as the scheme pushes `v`: what turns
+/// a probe's history into the exact one (`calibration.rs`).
+pub(super) fn memory_delta(el: &[Arc<ElementKernel>; 2], memory: Memory, dv: &[f64]) -> [ElementMemory; 2] {
+    [0, 1].map(|i| {
+        let k = &el[i];
+        let mut m = ElementMemory::new(k.far_c.len());
+        for (j, &v) in dv.iter().enumerate() {
+            m.push(k, memory, v, j as u64 + 1, k.simd);
+        }
+        m
+    })
+}
+
+/// A restored memory has the sizes this build uses (checked before anything reads it).
+pub(super) fn memory_fits(m: &ElementMemory, k: &ElementKernel) -> bool {
+    m.ring.len() == 2 * RECENT && m.head < RECENT && m.modes.len() == k.far_c.len()
+}
+
+/// Why a restored memory of the right sizes is refused: `None` when its values fit the
+/// settings and the `n` committed levels.
+pub(super) fn memory_problem(m: &ElementMemory, memory: Memory, n: u64) -> Option<(f64, &'static str)> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
+    if !(finite(&m.ring) && finite(&m.modes) && finite(&m.far) && finite(&m.v12) && finite(&m.all)) {
+        return Some((f64::NAN, "finite history values"));
     }
+    if m.ring[..RECENT] != m.ring[RECENT..] {
+        return Some((f64::NAN, "the two copies of the recent window equal"));
+    }
+    match memory {
+        Memory::Full if m.all.len() as u64 != n => Some((m.all.len() as f64, "one full-memory value per committed level")),
+        Memory::Compressed if !(m.all.is_empty() && m.all_w.is_empty()) => {
+            Some((m.all.len() as f64, "no full-memory history with the compressed memory"))
+        }
+        _ => None,
+    }
+}
+
+/// The full memory's weights, rebuilt for a restored history of `len` values (derived, never
+/// trusted from the state).
+pub(super) fn rebuild_full_weights(m: &mut ElementMemory, a: f64) {
+    let mut rec = WeightRecursion::new(a, bdf_order(a));
+    rec.extend_to((2 * m.all.len() + 2).max(RECENT));
+    m.all_w = rec.w;
 }

@@ -16,6 +16,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 mod calibration;
 mod dense_output;
+mod grid;
 mod input_model;
 mod interpolation;
 mod interval;
@@ -28,9 +29,12 @@ mod level;
 mod memory;
 mod outputs;
 mod settings;
+mod shared;
 pub mod soe;
 mod start_up;
 mod state;
+mod step;
+mod values;
 pub mod starting_weights;
 pub mod weights;
 

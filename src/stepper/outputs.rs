@@ -1,14 +1,37 @@
 //! What a master reads: the outputs at the current time with the inputs it sets now
 //! (`outputs_with`, `outputs_with_slopes`), their exact slope in the inputs (the direct
 //! feedthrough, `feedthrough`, `feedthrough_with_slopes`), and the outputs' time derivatives
-//! (`output_derivatives_with_slopes`).
+//! (`output_derivatives_with_slopes`); with the kink tables' part of each.
 
+use super::dense_output::dense_output;
+use super::input_model::SlopeJumps;
 use super::interpolation::lagrange_derivatives;
-use super::level::*;
-use super::interval::*;
-use super::isolator::*;
+use super::interval::{comb_sources, pending_with};
+use super::isolator::{Input, Isolator, Outputs};
+use super::kink_tables::{Higher, KinkKind, KINK_TABLE_LEN, PARTS};
+use super::kinks::{slope_jumps, OpenJumps};
+use super::level::Level;
 
 impl Isolator {
+    /// `o` (the scheme's outputs at `level` levels from t0) plus the kink tables' corrections
+    /// for the kink at t0 and the kinks since (`KinkRegistry::corrected`).
+    #[inline(always)]
+    fn corrected(&self, o: Outputs, level: f64, open: Option<Higher>) -> Outputs {
+        self.st.kinks.corrected(self.kernel.kinks.as_deref(), self.st.committed.n, self.st.grid.h, o, level, open)
+    }
+
+    /// The pending level with the master's value `x` and end-slope mismatch `g`
+    /// (`interval::pending_with`).
+    #[inline(always)]
+    fn pending_with(&self, p: &Level, x: [f64; 2], g: [f64; 2]) -> Level {
+        pending_with(self.st.input.interval.as_ref(), self.responses.current(), self.st.committed.n, p, x, g, self.st.committed.u0)
+    }
+
+    /// Dense output at `s` between nodes n and n+1 with the provisional outputs `next`.
+    fn dense_output(&self, next: Outputs, s: f64) -> Outputs {
+        dense_output(&self.st.committed, &self.st.params, self.st.grid.ch, next, s)
+    }
+
     /// Outputs at the current time.
     pub fn outputs(&self) -> Outputs {
         self.corrected(self.st.now.out, self.level_now(), None)
@@ -68,7 +91,7 @@ impl Isolator {
     pub fn feedthrough_with_slopes(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [[f64; 2]; 3] {
         let mut jac = self.scheme_feedthrough();
         self.add_open_correction_slope(&mut jac, x, slopes);
-        if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.resp()) {
+        if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.responses.current()) {
             if slopes.iter().any(Option::is_some) {
                 let g = self.slope_mismatch_now(x, slopes);
                 let jl = (self.st.committed.n - iv.n_start) as usize;
@@ -98,7 +121,7 @@ impl Isolator {
             if d == [0.0, 0.0] {
                 return self.st.now.out;
             }
-            let moved = self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]);
+            let moved = prov.resolve([prov.x[0] + d[0], prov.x[1] + d[1]], self.st.committed.u0);
             return self.dense_output(moved.out, *s);
         }
         let p = &self.st.params;
@@ -128,11 +151,11 @@ impl Isolator {
         let level_slope = |l: &Level, j: usize| -> Outputs {
             let dy = l.dydx[j];
             let e = |i: usize| if i == j { 1.0 } else { 0.0 };
-            Outputs { f1: l.kal[0] * dy - l.kx[0] * e(0), f2: l.kal[1] * dy - l.kx[1] * e(1), y: dy }
+            Outputs { f1: l.k_plus_w[0] * dy - l.kx[0] * e(0), f2: l.k_plus_w[1] * dy - l.kx[1] * e(1), y: dy }
         };
         let mut jac = [[0.0; 2]; 3];
         for j in 0..2 {
-            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.resp()) {
+            let col = if let (Some(_), Some(iv), Some(r)) = (&self.st.now.pending, &self.st.input.interval, self.responses.current()) {
                 let jl = (self.st.committed.n - iv.n_start) as usize;
                 Outputs { f1: r.dfo[jl][0][j], f2: r.dfo[jl][1][j], y: r.dy[jl][j] }
             } else if let Some(p) = &self.st.now.pending {
@@ -170,7 +193,7 @@ impl Isolator {
         let st = &self.st;
         let d = [x[0] - st.now.x[0], x[1] - st.now.x[1]];
         // the sources (e, g) of the step that ends at the pending level, when it has several
-        let moved = match (&st.now.pending, &st.input.interval, self.resp()) {
+        let moved = match (&st.now.pending, &st.input.interval, self.responses.current()) {
             (Some(p), Some(iv), Some(r)) => {
                 let g = self.slope_mismatch_now(x, slopes);
                 Some((iv.n_start, r, [x[0] - p.x[0], x[1] - p.x[1]], g))
@@ -179,7 +202,7 @@ impl Isolator {
         };
         let (next, u_rel) = match (&st.now.pending, &st.now.between) {
             (Some(p), _) => (Some(self.pending_with(p, x, moved.map_or([0.0; 2], |m| m.3)).out), 1.0),
-            (None, Some((prov, s))) => (Some(self.resolve(prov, [prov.x[0] + d[0], prov.x[1] + d[1]]).out), *s),
+            (None, Some((prov, s))) => (Some(prov.resolve([prov.x[0] + d[0], prov.x[1] + d[1]], self.st.committed.u0).out), *s),
             _ => (None, 0.0),
         };
         // nodes available: levels max(0, n-2)..=n (committed) and possibly n+1
@@ -222,5 +245,74 @@ impl Isolator {
         };
         let (f1, f2, y) = (d(|q| q.f1), d(|q| q.f2), d(|q| q.y));
         [Outputs { f1: f1.0, f2: f2.0, y: y.0 }, Outputs { f1: f1.1, f2: f2.1, y: y.1 }]
+    }
+
+    /// The kink tables' part of the feedthrough: right after a kink (or t0) the jumps of the
+    /// higher derivatives are those of the input model of the step just done, which moves
+    /// with the master's value at its end (`d x''/d e = 2/H^2`, and with the end slope
+    /// `6/H^2`, `d x'''/d e = -12/H^3`; see `SlopeJumps::start_higher`).
+    pub(super) fn add_open_correction_slope(&self, jac: &mut [[f64; 2]; 3], x: [f64; 2], slopes: [Option<f64>; 2]) {
+        let st = &self.st;
+        let Some(t) = self.kernel.kinks.as_deref() else { return };
+        if st.kinks.open == OpenJumps::None || st.now.pending.is_none() || t.h != st.grid.h {
+            return;
+        }
+        let (kind, level, slope) = match st.kinks.open {
+            OpenJumps::Start if st.committed.n < KINK_TABLE_LEN as u64 => (KinkKind::Start, 0, st.kinks.start_slope),
+            OpenJumps::Kink(i) => (KinkKind::at_level(st.kinks.slots[i].level), st.kinks.slots[i].level, st.kinks.slots[i].slope),
+            _ => return,
+        };
+        let Some(found) = self.jumps_now(x, slopes) else { return };
+        let g_on = found.hermite_g(slopes.map(|d| d.is_some())).map(|g| g != 0.0);
+        let ((per_e, g_e), per_g) = (found.model.per_e(), found.model.per_g());
+        let m = st.committed.n + 1 - level;
+        for j in 0..2 {
+            if slope[j] == 0.0 {
+                continue;
+            }
+            for part in 1..PARTS {
+                let p = part - 1;
+                let d = per_e[p] + if g_on[j] { per_g[p] * g_e } else { 0.0 };
+                let r = t.row(part, kind, m, j);
+                jac[0][j] += d * r.f1;
+                jac[1][j] += d * r.f2;
+                jac[2][j] += d * r.y;
+            }
+        }
+    }
+
+    /// The second and third derivatives after the open kink (or t0) if the master's sample at
+    /// the current node were `x` with `slopes` (`None`: not given), for the outputs here;
+    /// `None` when no jumps are open or the current time is not the node that ends its step.
+    #[inline(always)]
+    pub(super) fn open_jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
+        if self.st.kinks.open == OpenJumps::None || self.st.now.pending.is_none() {
+            return None;
+        }
+        self.open_jumps_at(x, slopes)
+    }
+
+    /// [`Isolator::open_jumps_now`] when jumps are open.
+    #[inline(never)]
+    pub(super) fn open_jumps_at(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<Higher> {
+        Some(self.jumps_now(x, slopes)?.start_higher(slopes.map(|d| d.is_some())))
+    }
+
+    /// The end-slope mismatch `g` of the pending step for the master's values `x` and slopes
+    /// at the current time (zero for an input without a slope: not known yet); what
+    /// `outputs_with_slopes`, `feedthrough_with_slopes` and `output_derivatives_with_slopes`
+    /// apply.
+    pub(super) fn slope_mismatch_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> [f64; 2] {
+        if slopes == [None; 2] || self.st.input.interval.is_none() || self.responses.current().is_none() {
+            return [0.0; 2];
+        }
+        self.jumps_now(x, slopes).map_or([0.0; 2], |j| j.hermite_g(slopes.map(|d| d.is_some())))
+    }
+
+    /// [`Isolator::slope_jumps`] of the master's sample `x`, `slopes` (`None`: not given) at
+    /// the current time, the node that ends the pending step.
+    pub(super) fn jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<SlopeJumps> {
+        let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
+        slope_jumps(&self.st.input, &self.st.grid, self.st.kinks.prev_jump, self.st.now.t, &sample, self.st.committed.n + 1)
     }
 }

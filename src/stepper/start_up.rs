@@ -1,17 +1,28 @@
 //! The start-up after t0, where the inputs' kink from rest makes the acceleration grow like
-//! `t` and `t^{1-a}`: its shape (`start_shape`), the mass integration's start-up weights that
-//! are exact for it (`start_weight`, from Numerov's residual `numerov_residual`), and the grid
-//! chosen by the first communication step (`first_grid_step`).
+//! `t` and `t^{1-a}`: its shape ([`StartUp::shape_for`]) and the mass integration's start-up
+//! weights that are exact for it ([`StartUp::weight`], from Numerov's residual
+//! [`numerov_residual`]).
 
 use crate::elementary::powf;
+use crate::params::Params;
 use crate::special::gamma;
-use super::kinks::*;
-use super::isolator::*;
+use serde::{Deserialize, Serialize};
 
 /// Number of levels that get the start-up weights of the mass integration (after t0 and after
 /// a kink): Numerov's residual on `t^{b+2}` decays like `n^{b-4}`, below 1e-6 of its first
 /// value by n = 16 for the exponents `b = 1 - a` that occur.
 pub const START_LEN: u64 = 16;
+
+/// What the start-up after t0 needs (the inputs' kink at t0 from rest).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub(super) struct StartUp {
+    /// shape of the acceleration just after t0 (`shape_for`): pairs `(b, coef_b)`
+    pub(super) shape: [[f64; 2]; 3],
+    /// f at level 1
+    pub(super) f_first: f64,
+    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
+    pub(super) line: [f64; 2],
+}
 
 /// Numerov's residual `R_n(b)` on `y = t^{b+2}/((b+1)(b+2))` (so `y'' = t^b`, units h) at
 /// level n after a kink at level 0, with `y = 0` before it: the exact second difference
@@ -25,15 +36,19 @@ pub(super) fn numerov_residual(n: u64, b: f64) -> f64 {
     exact - numerov
 }
 
-impl Isolator {
+impl StartUp {
+    /// The start-up of a run from rest with the sleeves at `x` (a linear shape until the
+    /// first step gives the inputs' slopes).
+    pub(super) fn at_rest(x: [f64; 2]) -> StartUp {
+        StartUp { shape: [[1.0, 1.0], [1.0, 0.0], [1.0, 0.0]], f_first: 0.0, line: x }
+    }
+
     /// Shape of the acceleration just after t0: from rest with input slopes `dx` it grows as
     /// `y'' ~ sum_i dx_i (k_i t + c_i t^{1-a_i}/Gamma(2-a_i))/m` (the elastic and the
     /// fractional response to the kink of the inputs at t0), i.e. `y''_1 phi(t/h)` with
     /// `phi(s) = sum_b coef_b s^b`, `phi(1) = 1`. Returns the pairs `(b, coef_b)`; without a
     /// kink (dx = 0) the shape is linear.
-    pub(super) fn start_shape(&self, dx: [f64; 2]) -> [[f64; 2]; 3] {
-        let p = &self.st.params;
-        let h = self.st.grid.h;
+    pub(super) fn shape_for(p: &Params, h: f64, dx: [f64; 2]) -> [[f64; 2]; 3] {
         let mut terms = [[1.0, 0.0], [1.0 - p.alpha1, 0.0], [1.0 - p.alpha2, 0.0]];
         for (i, (k, c, a)) in [(p.k1, p.c1, p.alpha1), (p.k2, p.c2, p.alpha2)].into_iter().enumerate() {
             terms[0][1] += dx[i] * k * h;
@@ -53,65 +68,23 @@ impl Isolator {
         }
     }
 
-    /// Start-up weights of the mass integration for the acceleration shape of
-    /// [`Isolator::start_shape`] (exact for it): level 1 is `y_1 = y_0 + h^2 w_1 y''_1` with
-    /// `w_1 = int_0^1 (1-s) phi(s) ds = sum coef_b/((b+1)(b+2))` (Numerov's stencil would reach
-    /// across t0 into the constant history and leave an O(h^2) global error); levels
-    /// n = 2..START_LEN add `h^2 kappa_n y''_1` to Numerov, `kappa_n = sum coef_b R_n(b)`,
-    /// `R_n(b)` = Numerov's residual on `y = t^{b+2}/((b+1)(b+2))`.
-    pub(super) fn start_weight(&self, level: u64) -> f64 {
-        let n = level as f64;
-        let pw = |x: f64, e: f64| if x > 0.0 { powf(x, e) } else { 0.0 };
-        self.st
-            .start
-            .shape
+    /// Start-up weights of the mass integration for the acceleration shape (exact for it):
+    /// level 1 is `y_1 = y_0 + h^2 w_1 y''_1` with `w_1 = int_0^1 (1-s) phi(s) ds =
+    /// sum coef_b/((b+1)(b+2))` (Numerov's stencil would reach across t0 into the constant
+    /// history and leave an O(h^2) global error); levels n = 2..START_LEN add
+    /// `h^2 kappa_n y''_1` to Numerov, `kappa_n = sum coef_b R_n(b)` ([`numerov_residual`]).
+    pub(super) fn weight(&self, level: u64) -> f64 {
+        self.shape
             .iter()
             .map(|&[b, c]| {
                 if c == 0.0 {
-                    return 0.0;
-                }
-                let d = (b + 1.0) * (b + 2.0);
-                if level == 1 {
-                    c / d
+                    0.0
+                } else if level == 1 {
+                    c / ((b + 1.0) * (b + 2.0))
                 } else {
-                    let exact = (pw(n, b + 2.0) - 2.0 * pw(n - 1.0, b + 2.0) + pw(n - 2.0, b + 2.0)) / d;
-                    let numerov = (pw(n, b) + 10.0 * pw(n - 1.0, b) + pw(n - 2.0, b)) / 12.0;
-                    c * (exact - numerov)
+                    c * numerov_residual(level, b)
                 }
             })
             .sum()
-    }
-
-    /// The grid step for a first communication step `dt`. The base step is
-    /// `hb = max_step / substeps` ([`Settings::internal_step`]). A first step that is a
-    /// multiple of `hb` up to rounding ([`snap_tolerance`]) keeps `h = hb`, so the grid does
-    /// not depend on how the master rounds its first point; otherwise the largest `h = dt / k
-    /// <= hb` (k integer) that is at least `hb / 2`, so a master with a constant step that is
-    /// not a multiple of `hb` still has every point on the grid; otherwise `hb`.
-    pub(super) fn first_grid_step(&self, dt: f64) -> f64 {
-        // max_step / substeps (cached: no allocation in the stepping loop)
-        let hb = self.st.settings.max_step / self.st.grid.substeps as f64;
-        let k = (dt / hb).round();
-        if k >= 1.0 && (dt - k * hb).abs() <= snap_tolerance(hb, self.st.grid.t0 + dt) {
-            return hb;
-        }
-        let h = dt / (dt / hb).ceil().max(1.0);
-        if h >= 0.5 * hb && h <= hb {
-            h
-        } else {
-            hb
-        }
-    }
-
-    /// The first step's set-up: the grid (step `h`) and the start-up state from the first
-    /// sample (out of line: once per run).
-    #[cold]
-    #[inline(never)]
-    pub(super) fn start_grid(&mut self, h: f64, input: &Input) {
-        self.set_grid(h);
-        self.st.start.shape = self.start_shape(input.dx);
-        self.st.start.line = [input.x[0] + input.dx[0] * h, input.x[1] + input.dx[1] * h];
-        self.st.kinks.start_slope = input.dx;
-        self.st.kinks.start_higher = masked(input.dx, [input.ddx, [0.0; 2]], [[0.0; 2]; 2]);
     }
 }

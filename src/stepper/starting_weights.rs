@@ -11,26 +11,31 @@
 use crate::special::gamma;
 use crate::elementary::powf;
 
-/// `(W_{n,1}, W_{n,2})` for n = 1..=len (index n-1) from the CQ weights `w` (len <= w.len()).
-pub fn starting_weights(w: &[f64], a: f64, len: usize) -> Vec<[f64; 2]> {
+/// The quadrature's errors `(E_1(n), E_2(n))` on `t/h` and `(t/h)^2` at levels n = 1..=len
+/// (index n-1) from the CQ weights `w` (len <= w.len()), in units of `h^{1-a}`, `h^{2-a}`.
+/// `E_1` is also the quadrature's error at m steps after a kink (`ElementKernel::kink_cq`).
+pub fn cq_errors(w: &[f64], a: f64, len: usize) -> Vec<[f64; 2]> {
     let c1 = 1.0 / gamma(2.0 - a);
     let c2 = 2.0 / gamma(3.0 - a);
-    let mut corr = Vec::with_capacity(len);
     // sum_{m<n} omega_m (n-m)^q from the running sums of omega_m, m omega_m, m^2 omega_m
     let (mut sa, mut sb, mut sc) = (0.0, 0.0, 0.0);
-    for n in 1..=len {
-        let mf = (n - 1) as f64;
-        sa += w[n - 1];
-        sb += mf * w[n - 1];
-        sc += mf * mf * w[n - 1];
-        let nf = n as f64;
-        let s1 = nf * sa - sb;
-        let s2 = nf * nf * sa - 2.0 * nf * sb + sc;
-        let e1 = c1 * powf(nf, 1.0 - a) - s1;
-        let e2 = c2 * powf(nf, 2.0 - a) - s2;
-        corr.push(if n == 1 { [e1, 0.0] } else { [2.0 * e1 - e2, 0.5 * (e2 - e1)] });
-    }
-    corr
+    (1..=len)
+        .map(|n| {
+            let mf = (n - 1) as f64;
+            sa += w[n - 1];
+            sb += mf * w[n - 1];
+            sc += mf * mf * w[n - 1];
+            let nf = n as f64;
+            let s1 = nf * sa - sb;
+            let s2 = nf * nf * sa - 2.0 * nf * sb + sc;
+            [c1 * powf(nf, 1.0 - a) - s1, c2 * powf(nf, 2.0 - a) - s2]
+        })
+        .collect()
+}
+
+/// `(W_{n,1}, W_{n,2})` for n = 1..=len (index n-1) from the errors of [`cq_errors`].
+pub fn starting_weights(errors: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    errors.iter().enumerate().map(|(i, &[e1, e2])| if i == 0 { [e1, 0.0] } else { [2.0 * e1 - e2, 0.5 * (e2 - e1)] }).collect()
 }
 
 #[cfg(test)]
@@ -43,7 +48,7 @@ mod tests {
     fn exact_for_t_and_t_squared() {
         for &(a, p) in &[(0.15, 4), (0.5, 3), (0.95, 2)] {
             let w = weights(a, p, 300);
-            let corr = starting_weights(&w, a, 300);
+            let corr = starting_weights(&cq_errors(&w, a, 300));
             for q in [1.0f64, 2.0] {
                 for n in 2..=300usize {
                     let cq: f64 = (0..n).map(|m| w[m] * powf((n - m) as f64, q)).sum();

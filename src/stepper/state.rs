@@ -1,22 +1,23 @@
-//! The serializable state of an `Isolator` (`IsolatorState`), split into the parts that own
-//! their fields, and the checks of a restored state (a restored state is an input like any
-//! other: derived fields are rebuilt, the rest cross-checked, each refusal names the field).
+//! The serializable state of an `Isolator` ([`IsolatorState`]), made of the parts that own
+//! their fields, and the checks of a restored state: a restored state is an input like any
+//! other, so what is derived from the parameters and settings is rebuilt, the rest is
+//! cross-checked part by part, and each refusal names the field.
 
-use super::kink_tables::Higher;
-use super::weights::{bdf_order, WeightRecursion};
-use crate::elementary::powf;
+use super::grid::{ch, snap_tolerance, Grid};
+use super::input_model::InputModel;
+use super::interval::MAX_CORRECTED_LEVELS;
+use super::kernel::CORRECTION_LEN;
+use super::kinks::{KinkRegistry, OpenJumps, MAX_KINKS};
+use super::level::{Committed, Level};
+use super::memory::{memory_problem, rebuild_full_weights, ElementMemory};
+use super::settings::{Memory, Settings};
+use super::start_up::StartUp;
+use super::values::Outputs;
 use crate::error::Error;
 use crate::params::Params;
 use serde::{Deserialize, Serialize};
-use super::settings::*;
-use super::kernel::*;
-use super::memory::*;
-use super::level::*;
-use super::interval::*;
-use super::kinks::*;
-use super::isolator::*;
 
-/// The serializable part of an [`Isolator`]: its parts, each with the fields it owns.
+/// The serializable part of an `Isolator`: its parts, each with the fields it owns.
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct IsolatorState {
     pub(super) params: Params,
@@ -28,44 +29,6 @@ pub struct IsolatorState {
     pub(super) input: InputModel,
     pub(super) kinks: KinkRegistry,
     pub(super) mem: [ElementMemory; 2],
-}
-
-/// The internal grid `t_n = t0 + n h`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct Grid {
-    pub(super) t0: f64,
-    /// internal grid step h (<= max_step; fixed by the first communication step, see `step_to`)
-    pub(super) h: f64,
-    /// `c_i h^{-a_i}`
-    pub(super) ch: [f64; 2],
-    /// internal steps per max_step (`Settings::substeps`)
-    pub(super) substeps: u64,
-}
-
-/// What the start-up after t0 needs (the inputs' kink at t0 from rest).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct StartUp {
-    /// shape of the acceleration just after t0 (`start_shape`)
-    pub(super) shape: [[f64; 2]; 3],
-    /// f at level 1
-    pub(super) f_first: f64,
-    /// `x_i(t0) + x_i'(t0) h` (set by the first step)
-    pub(super) line: [f64; 2],
-}
-
-/// The committed grid levels: the two-step state of the mass integration and the outputs.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct Committed {
-    /// committed grid levels
-    pub(super) n: u64,
-    /// u_i(t0) = y0 - x_i(t0)
-    pub(super) u0: [f64; 2],
-    /// y_n, y_{n-1}
-    pub(super) y: [f64; 2],
-    /// f_n, f_{n-1} (total force F1 + F2 on the mass, per level)
-    pub(super) f: [f64; 2],
-    /// outputs at levels n-2, n-1, n
-    pub(super) outs: [Outputs; 3],
 }
 
 /// The current time and what lies ahead of the committed levels.
@@ -85,35 +48,6 @@ pub(super) struct Now {
     /// the inputs continued along their derivatives) and the position `s` in (0, 1) of the
     /// current time between nodes n and n+1; the current outputs are its dense output
     pub(super) between: Option<(Level, f64)>,
-}
-
-/// The master's samples as the input model of the steps uses them.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct InputModel {
-    /// the last communication interval when it holds several internal levels: corrected to
-    /// the master's next sample by [`Isolator::apply_interval`]
-    pub(super) interval: Option<Interval>,
-    /// the sample the current communication step started with, and its start time
-    pub(super) last: Option<(f64, Input)>,
-}
-
-/// The kinks of the inputs whose corrections are active: the one at t0 and the later ones.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub(super) struct KinkRegistry {
-    /// `x_i'(t0)`, the slopes of the kink at t0 (set by the first step)
-    pub(super) start_slope: [f64; 2],
-    /// `x_i''(t0+)`, `x_i'''(t0+)` of the inputs with a slope at t0 (see [`OpenJumps`])
-    #[serde(default)]
-    pub(super) start_higher: Higher,
-    /// the kink (or t0) whose higher jumps await the master's next sample
-    #[serde(default)]
-    pub(super) open: OpenJumps,
-    /// kinks of the inputs being corrected
-    pub(super) slots: [Kink; MAX_KINKS],
-    /// the slope jumps the input model had at the last node (kink or not)
-    pub(super) prev_jump: Option<[f64; 2]>,
-    /// the last level any kink correction reaches (0: no kink active)
-    pub(super) until: u64,
 }
 
 impl Clone for IsolatorState {
@@ -137,69 +71,116 @@ pub(super) fn bad_state(name: &'static str, value: f64, allowed: &'static str) -
     Error::Setting { name, value, allowed }
 }
 
-/// The checks and rebuilds of a restored state (see `TryFrom<IsolatorState>`).
-pub(super) fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
-    let p = st.params;
-    let s = st.settings;
-    // derived: rebuilt
-    st.grid.substeps = s.substeps(&p);
-    let hb = s.max_step / st.grid.substeps as f64;
-    // 1e-12: rounding of h = dt / k against max_step / substeps
-    if !(st.grid.h.is_finite() && st.grid.h <= hb * (1.0 + 1e-12) && st.grid.h >= 0.5 * hb * (1.0 - 1e-12)) {
-        return Err(bad_state("state.h", st.grid.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
+/// Finite, and far enough from overflow that the next step stays finite.
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite() && x.abs() <= 1e300)
+}
+
+fn require_finite(name: &'static str, v: &[f64]) -> Result<(), Error> {
+    if finite(v) {
+        return Ok(());
     }
-    st.grid.ch = [p.c1 * powf(st.grid.h, -p.alpha1), p.c2 * powf(st.grid.h, -p.alpha2)];
-    // finite, and far enough from overflow that the next step stays finite
-    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite() && x.abs() <= 1e300);
-    let out = |o: &Outputs| [o.f1, o.f2, o.y];
-    let level = |l: &Level| {
-        let mut v = vec![l.y, l.out.f1, l.out.f2, l.out.y];
-        v.extend(l.x);
-        v.extend(l.v);
-        v.extend(l.dydx);
-        v.extend(l.kal);
-        v
-    };
-    let n_max = s.horizon_steps * st.grid.substeps as f64;
-    if !(st.grid.t0.is_finite() && st.now.t.is_finite() && (st.committed.n as f64) <= n_max) {
-        return Err(bad_state("state.t", st.now.t, "finite times and at most the design horizon of committed levels"));
+    Err(bad_state(name, v.iter().copied().find(|x| !(x.is_finite() && x.abs() <= 1e300)).unwrap_or(f64::NAN), "finite values"))
+}
+
+fn level_values(l: &Level) -> Vec<f64> {
+    let mut v = vec![l.y, l.out.f1, l.out.f2, l.out.y];
+    for a in [l.x, l.v, l.dydx, l.k_plus_w] {
+        v.extend(a);
     }
-    let tol = snap_tolerance(st.grid.h, st.now.t) + 1e-12 * st.grid.h;
-    let node = st.grid.t0 + st.committed.n as f64 * st.grid.h;
-    if !(st.now.t >= node - tol && st.now.t <= node + st.grid.h + tol) {
-        return Err(bad_state("state.t", st.now.t, "a time between the last committed grid node and the next one"));
-    }
-    let outs: Vec<f64> = st.committed.outs.iter().chain([&st.now.out]).flat_map(out).collect();
-    let shape: Vec<f64> = st.start.shape.iter().flatten().copied().collect();
-    for (name, v) in [
-        ("state.f_first", &[st.start.f_first][..]),
-        ("state.start_line", &st.start.line[..]),
-        ("state.start_slope", &st.kinks.start_slope[..]),
-        ("state.start_higher", st.kinks.start_higher.as_flattened()),
-        ("state.start_shape", &shape[..]),
-        ("state.x_now", &st.now.x[..]),
-        ("state.u0", &st.committed.u0[..]),
-        ("state.y", &st.committed.y[..]),
-        ("state.f", &st.committed.f[..]),
-        ("state.outs", &outs[..]),
-    ] {
-        if !finite(v) {
-            return Err(bad_state(name, v.iter().copied().find(|x| !(x.is_finite() && x.abs() <= 1e300)).unwrap_or(f64::NAN), "finite values"));
+    v
+}
+
+fn outputs_values(o: &[Outputs]) -> Vec<f64> {
+    o.iter().flat_map(|o| [o.f1, o.f2, o.y]).collect()
+}
+
+impl IsolatorState {
+    /// The checks and rebuilds of a restored state (the element memories' sizes were checked
+    /// against the kernel before, `memory::memory_fits`): one check per part.
+    pub(super) fn check(&mut self) -> Result<(), Error> {
+        let (p, s) = (self.params, self.settings);
+        check_grid(&mut self.grid, &p, &s)?;
+        check_time(self)?;
+        check_values(self)?;
+        check_ahead(self)?;
+        check_kinks(&self.kinks, self.committed.n)?;
+        for (i, m) in self.mem.iter_mut().enumerate() {
+            if let Some((value, allowed)) = memory_problem(m, s.memory, self.committed.n) {
+                return Err(bad_state("state.mem", value, allowed));
+            }
+            if s.memory == Memory::Full {
+                // derived: rebuilt
+                rebuild_full_weights(m, if i == 0 { p.alpha1 } else { p.alpha2 });
+            }
         }
+        Ok(())
     }
-    if let Some(l) = &st.now.pending {
-        if !finite(&level(l)) {
+}
+
+/// The grid: substeps and `c_i h^{-a_i}` rebuilt, the step checked against max_step.
+fn check_grid(g: &mut Grid, p: &Params, s: &Settings) -> Result<(), Error> {
+    // derived: rebuilt
+    g.substeps = s.substeps(p);
+    let hb = s.max_step / g.substeps as f64;
+    // 1e-12: rounding of h = dt / k against max_step / substeps
+    if !(g.h.is_finite() && g.h <= hb * (1.0 + 1e-12) && g.h >= 0.5 * hb * (1.0 - 1e-12)) {
+        return Err(bad_state("state.h", g.h, "the internal step: max_step / substeps, or a divisor of the first step between half and all of it"));
+    }
+    g.ch = ch(p, g.h);
+    Ok(())
+}
+
+/// The time: finite, within the design horizon, between the last committed node and the next.
+fn check_time(st: &IsolatorState) -> Result<(), Error> {
+    let (g, t, n) = (&st.grid, st.now.t, st.committed.n);
+    let n_max = st.settings.horizon_steps * g.substeps as f64;
+    if !(g.t0.is_finite() && t.is_finite() && (n as f64) <= n_max) {
+        return Err(bad_state("state.t", t, "finite times and at most the design horizon of committed levels"));
+    }
+    let tol = snap_tolerance(g.h, t) + 1e-12 * g.h;
+    let node = g.time(n);
+    if !(t >= node - tol && t <= node + g.h + tol) {
+        return Err(bad_state("state.t", t, "a time between the last committed grid node and the next one"));
+    }
+    Ok(())
+}
+
+/// The start-up, the current point and the committed levels: finite values.
+fn check_values(st: &IsolatorState) -> Result<(), Error> {
+    let (c, k) = (&st.committed, &st.kinks);
+    let mut outs = outputs_values(&c.outs);
+    outs.extend(outputs_values(&[st.now.out]));
+    let shape: Vec<f64> = st.start.shape.iter().flatten().copied().collect();
+    require_finite("state.f_first", &[st.start.f_first])?;
+    require_finite("state.start_line", &st.start.line)?;
+    require_finite("state.start_slope", &k.start_slope)?;
+    require_finite("state.start_higher", k.start_higher.as_flattened())?;
+    require_finite("state.start_shape", &shape)?;
+    require_finite("state.x_now", &st.now.x)?;
+    require_finite("state.u0", &c.u0)?;
+    require_finite("state.y", &c.y)?;
+    require_finite("state.f", &c.f)?;
+    require_finite("state.outs", &outs)
+}
+
+/// The levels ahead of the committed ones (pending, between), the interval and the sample
+/// the step started with.
+fn check_ahead(st: &IsolatorState) -> Result<(), Error> {
+    let (now, n) = (&st.now, st.committed.n);
+    if let Some(l) = &now.pending {
+        if !finite(&level_values(l)) {
             return Err(bad_state("state.pending", f64::NAN, "finite values"));
         }
     }
-    if let Some((l, u)) = &st.now.between {
-        if !(finite(&level(l)) && *u > 0.0 && *u < 1.0) {
+    if let Some((l, u)) = &now.between {
+        if !(finite(&level_values(l)) && *u > 0.0 && *u < 1.0) {
             return Err(bad_state("state.between", *u, "finite values and a position in (0, 1)"));
         }
     }
     if let Some(iv) = &st.input.interval {
-        let levels = st.committed.n + 1 - iv.n_start.min(st.committed.n + 1);
-        if !(st.now.pending.is_some() && iv.n_start <= st.committed.n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && iv.t_a.is_finite()) {
+        let levels = n + 1 - iv.n_start.min(n + 1);
+        if !(now.pending.is_some() && iv.n_start <= n && levels >= 2 && levels as usize <= MAX_CORRECTED_LEVELS && iv.t_a.is_finite()) {
             return Err(bad_state("state.interval", iv.n_start as f64, "an interval of 2..=MAX_CORRECTED_LEVELS levels ending at the pending level"));
         }
         let i = &iv.input;
@@ -212,48 +193,28 @@ pub(super) fn check_state(st: &mut IsolatorState) -> Result<(), Error> {
             return Err(bad_state("state.last_input", *t, "finite values"));
         }
     }
-    let until = st.kinks.slots.iter().filter(|k| k.level > 0).map(|k| k.level + CORRECTION_LEN as u64).max().unwrap_or(0);
-    if st.kinks.until != until {
-        return Err(bad_state("state.kinks_until", st.kinks.until as f64, "the last level the kinks reach"));
+    Ok(())
+}
+
+/// The kink registry: the reach of the kinks, the open slot, kinks at committed levels.
+fn check_kinks(k: &KinkRegistry, n: u64) -> Result<(), Error> {
+    let until = k.slots.iter().filter(|s| s.level > 0).map(|s| s.level + CORRECTION_LEN as u64).max().unwrap_or(0);
+    if k.until != until {
+        return Err(bad_state("state.kinks_until", k.until as f64, "the last level the kinks reach"));
     }
-    if let OpenJumps::Kink(i) = st.kinks.open {
-        if !(i < MAX_KINKS && st.kinks.slots[i].level > 0) {
+    if let OpenJumps::Kink(i) = k.open {
+        if !(i < MAX_KINKS && k.slots[i].level > 0) {
             return Err(bad_state("state.open_jumps", i as f64, "the slot of a registered kink"));
         }
     }
-    for k in &st.kinks.slots {
-        if !(k.level <= st.committed.n && finite(&k.slope) && finite(k.higher.as_flattened()) && finite(k.left.as_flattened())) {
-            return Err(bad_state("state.kinks", k.level as f64, "kinks at committed levels with finite slopes"));
+    for s in &k.slots {
+        if !(s.level <= n && finite(&s.slope) && finite(s.higher.as_flattened()) && finite(s.left.as_flattened())) {
+            return Err(bad_state("state.kinks", s.level as f64, "kinks at committed levels with finite slopes"));
         }
     }
-    if let Some(j) = &st.kinks.prev_jump {
+    if let Some(j) = &k.prev_jump {
         if !finite(j) {
             return Err(bad_state("state.prev_jump", f64::NAN, "finite values"));
-        }
-    }
-    for (i, m) in st.mem.iter_mut().enumerate() {
-        if !(finite(&m.ring) && finite(&m.modes) && finite(&m.far) && finite(&m.v12) && finite(&m.all)) {
-            return Err(bad_state("state.mem", f64::NAN, "finite history values"));
-        }
-        if m.ring[..RECENT] != m.ring[RECENT..] {
-            return Err(bad_state("state.mem", f64::NAN, "the two copies of the recent window equal"));
-        }
-        match s.memory {
-            Memory::Full => {
-                if m.all.len() as u64 != st.committed.n {
-                    return Err(bad_state("state.mem", m.all.len() as f64, "one full-memory value per committed level"));
-                }
-                // derived: rebuilt
-                let a = if i == 0 { p.alpha1 } else { p.alpha2 };
-                let mut rec = WeightRecursion::new(a, bdf_order(a));
-                rec.extend_to((2 * m.all.len() + 2).max(RECENT));
-                m.all_w = rec.w;
-            }
-            Memory::Compressed => {
-                if !(m.all.is_empty() && m.all_w.is_empty()) {
-                    return Err(bad_state("state.mem", m.all.len() as f64, "no full-memory history with the compressed memory"));
-                }
-            }
         }
     }
     Ok(())
