@@ -40,25 +40,25 @@ fn restored_states_are_rebuilt_or_refused() {
     assert_eq!(back, iso);
     // derived fields are rebuilt from the parameters and settings: an edited c h^-a does not
     // survive, the run goes on as before
-    let edited = edit(&json, &["ch", "0"], Value::from(1e300));
+    let edited = edit(&json, &["grid", "ch", "0"], Value::from(1e300));
     let mut a: Isolator = serde_json::from_value(edited).unwrap();
     let mut b = iso.clone();
     let inp = Input { x: [0.0, 0.0], ..Input::default() };
     assert_eq!(a.step_to(301e-5, &inp).unwrap(), b.step_to(301e-5, &inp).unwrap());
     // inconsistent fields are refused, each with a message naming the field
     let cases: Vec<(&str, Vec<&str>, Value)> = vec![
-        ("state.h", vec!["h"], Value::from(1.0)),
-        ("state.h", vec!["h"], Value::from(1e-300)),
-        ("state.t", vec!["t"], Value::from(10.0)),
-        ("state.t", vec!["n"], Value::from(10_000_000_000_000_000u64)),
-        ("state", vec!["y", "0"], Value::from(f64::MAX).clone()),
-        ("state", vec!["u0", "1"], Value::from(-1e305)),
-        ("state.between", vec!["between", "1"], Value::from(1.5)),
-        ("state.kinks", vec!["kinks", "0", "level"], Value::from(100_000u64)),
-        ("state.kinks", vec!["kinks", "1", "higher", "0", "0"], Value::from(1e305)),
-        ("state.start_higher", vec!["start_higher", "1", "0"], Value::from(-1e305)),
-        ("state.open_jumps", vec!["open_jumps"], serde_json::json!({"Kink": 3})),
-        ("state.open_jumps", vec!["open_jumps"], serde_json::json!({"Kink": 99})),
+        ("state.h", vec!["grid", "h"], Value::from(1.0)),
+        ("state.h", vec!["grid", "h"], Value::from(1e-300)),
+        ("state.t", vec!["now", "t"], Value::from(10.0)),
+        ("state.t", vec!["committed", "n"], Value::from(10_000_000_000_000_000u64)),
+        ("state", vec!["committed", "y", "0"], Value::from(f64::MAX).clone()),
+        ("state", vec!["committed", "u0", "1"], Value::from(-1e305)),
+        ("state.between", vec!["now", "between", "1"], Value::from(1.5)),
+        ("state.kinks", vec!["kinks", "slots", "0", "level"], Value::from(100_000u64)),
+        ("state.kinks", vec!["kinks", "slots", "1", "higher", "0", "0"], Value::from(1e305)),
+        ("state.start_higher", vec!["kinks", "start_higher", "1", "0"], Value::from(-1e305)),
+        ("state.open_jumps", vec!["kinks", "open"], serde_json::json!({"Kink": 3})),
+        ("state.open_jumps", vec!["kinks", "open"], serde_json::json!({"Kink": 99})),
         ("state.mem", vec!["mem", "0", "ring", "3"], Value::from(0.123)),
         ("state.mem", vec!["mem", "1", "all"], Value::from(vec![1.0, 2.0])),
         ("mem", vec!["mem", "0", "head"], Value::from(1000u64)),

@@ -4,7 +4,7 @@
 //! ```text
 //! offset size
 //!  0      8   magic  b"FRISOSTA"
-//!  8      4   format version (u32) = 1
+//!  8      4   format version (u32) = VERSION (3)
 //! 12      4   CRC32 of the GUID of the FMU that wrote it (u32)
 //! 16      8   payload length in bytes (u64)
 //! 24      4   CRC32 of the payload (u32)
@@ -19,9 +19,10 @@ use bincode::Options;
 
 /// Magic bytes at the start of a serialized state.
 pub const MAGIC: [u8; 8] = *b"FRISOSTA";
-/// Current format version (2: the stepper's recent window of 41 values and its far-history
-/// sum as 8 partial sums; states of version 1 are refused with a message).
-pub const VERSION: u32 = 2;
+/// Current format version (3: the stepper's state in its parts, `stepper::state`; 2: the
+/// recent window of 41 values and the far-history sum as 8 partial sums; states of other
+/// versions are refused with a message).
+pub const VERSION: u32 = 3;
 /// Header size in bytes.
 pub const HEADER: usize = 28;
 /// Marks a live snapshot (detects most stale or foreign fmi2FMUstate pointers).

@@ -112,9 +112,4 @@ impl Settings {
         }
         q
     }
-
-    /// The internal grid step: `max_step / substeps`.
-    pub fn internal_step(&self, p: &Params) -> f64 {
-        self.max_step / self.substeps(p) as f64
-    }
 }
