@@ -3,8 +3,7 @@
 //! (`Isolator::with_kink_tables`); [`Isolator::new`] and a restored state
 //! (`TryFrom<IsolatorState>`) get the shared tables of their bushing this way.
 
-use super::isolator::{Input, Isolator, Outputs};
-use super::kernel::{build_kernel, Kernel};
+use super::isolator::{build_kernel, Input, Isolator, Kernel, Outputs};
 use super::kink_tables::{KinkKind, KinkTables, StateDelta, TablesKey, KINK_TABLE_LEN, PARTS, TABLES};
 use super::memory::{memory_delta, memory_fits};
 use super::settings::{Memory, Settings};

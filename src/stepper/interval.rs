@@ -6,6 +6,7 @@
 
 use super::grid::snap_tolerance;
 use super::kernel::RECENT;
+pub(super) use super::kernel::MAX_CORRECTED_LEVELS;
 use super::level::{Committed, Equations, Level, LevelContext};
 use super::memory::ElementMemory;
 use super::settings::Memory;
@@ -97,11 +98,6 @@ pub(super) enum RespKind {
     Own,
 }
 
-/// Largest number of internal levels of one communication interval that are corrected to
-/// the master's next sample (communication steps up to 256 internal steps); longer intervals
-/// keep the Taylor continuation of the sample at their start. The response of an interval
-/// costs O(M^2) to build (once per length after the start-up) and O(M + modes) to apply.
-pub const MAX_CORRECTED_LEVELS: usize = 256;
 
 /// The responses of the intervals and which one belongs to the pending interval: the steady
 /// response (intervals after the start-up, which depends only on their length: computed once

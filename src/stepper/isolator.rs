@@ -39,8 +39,8 @@
 use super::grid::Grid;
 use super::input_model::InputModel;
 use super::interval::Responses;
-use super::kernel::{build_kernel, ElementKernel, Kernel};
-use super::kink_tables::KinkTables;
+use super::kernel::{shared_kernel, ElementKernel, KERNELS};
+use super::kink_tables::{KinkTables, TABLES};
 use super::kinks::KinkRegistry;
 use super::level::{Committed, Equations, LateLevel};
 use super::memory::ElementMemory;
@@ -53,6 +53,38 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 pub use super::values::{Input, Outputs};
+
+/// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
+#[derive(Debug)]
+pub(super) struct Kernel {
+    pub(super) el: [Arc<ElementKernel>; 2],
+    /// the scheme's error after a kink (`kink_tables.rs`), added to the outputs; `None` for
+    /// the probes that measure it and where the exact ramp response is not available
+    pub(super) kinks: Option<Arc<KinkTables>>,
+}
+
+impl Drop for Kernel {
+    /// Tables that no other instance uses leave the caches with this instance, so nothing
+    /// outlives the last instance (a weak reference would keep the allocation alive).
+    fn drop(&mut self) {
+        if let Some(t) = &self.kinks {
+            TABLES.release(t, 1);
+        }
+        for e in &self.el {
+            let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
+            KERNELS.release(e, own);
+        }
+    }
+}
+
+/// The tables of an instance: the element kernels for the settings' design horizon and the
+/// kink tables measured above the stepper (`calibration.rs`), `None` for the probes that
+/// measure them and where the exact ramp response is not available.
+pub(super) fn build_kernel(p: &Params, s: &Settings, substeps: u64, kinks: Option<Arc<KinkTables>>) -> Kernel {
+    // the design horizon in internal steps: horizon_steps counts steps of max_step
+    let horizon = s.horizon_steps * substeps as f64;
+    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)], kinks }
+}
 
 /// The stepper: parameters, settings and state of one bushing. A plain value: `Clone`,
 /// serde (`IsolatorState` plus tables rebuilt on load, `calibration.rs`), deterministic.

@@ -1,20 +1,17 @@
-//! The immutable tables of an instance (`Kernel`): per element the convolution-quadrature
+//! The immutable tables of one fractional element (`ElementKernel`): the convolution-quadrature
 //! weights, the starting weights, the kink errors of the quadrature and Numerov's start-up
-//! residuals, and the far-history modes (`ElementKernel`), shared between instances with the
-//! same order and horizon; plus the kink tables handed in by the constructor
-//! (`calibration.rs`). Never serialized: rebuilt from parameters and settings.
+//! residuals, and the far-history modes, shared between the live instances with the same
+//! order and design horizon (`KERNELS`). An instance's tables (`isolator::Kernel`) are its two
+//! element kernels and the kink tables (`calibration.rs`). Never serialized: rebuilt from
+//! parameters and settings.
 
-use super::interval::MAX_CORRECTED_LEVELS;
-use super::kink_tables::{KinkTables, TABLES};
 use super::lanes::{detect_simd, Aligned, Simd, LANES};
-use super::settings::Settings;
 use super::shared::SharedCache;
 use super::soe::far_modes;
 use super::start_up::{numerov_residual, START_LEN};
 use super::starting_weights::{cq_errors, starting_weights};
 use super::weights::{bdf_order, WeightRecursion};
 use crate::elementary::{exp, exp_m1};
-use crate::params::Params;
 use crate::special::gamma;
 use std::sync::Arc;
 
@@ -34,6 +31,12 @@ use std::sync::Arc;
 pub const RECENT: usize = 41;
 
  const _: () = assert!((RECENT - 1).is_multiple_of(LANES));
+
+/// Largest number of internal levels of one communication interval that are corrected to
+/// the master's next sample (communication steps up to 256 internal steps); longer intervals
+/// keep the Taylor continuation of the sample at their start. The response of an interval
+/// costs O(M^2) to build (once per length after the start-up) and O(M + modes) to apply.
+pub const MAX_CORRECTED_LEVELS: usize = 256;
 
 /// Number of levels over which the starting-weight and kink corrections of the convolution
 /// quadrature are applied: they decay like `n^{-1-a}` (at n = 1024 to ~1e-3 of the first);
@@ -105,46 +108,14 @@ impl ElementKernel {
 /// The element tables for order `a` and design horizon `horizon` [internal steps], shared
 /// between all live instances that use the same pair (weights and modes are immutable;
 /// building them costs ~0.1 ms and ~13 kB per element), keyed by the bits of the pair.
-static KERNELS: SharedCache<(u64, u64), ElementKernel> = SharedCache::new();
+pub(super) static KERNELS: SharedCache<(u64, u64), ElementKernel> = SharedCache::new();
 
 /// The orders of the element tables in the shared cache (for tests and diagnostics).
 pub fn cached_kernels() -> Vec<f64> {
     KERNELS.keys().iter().map(|(a, _)| f64::from_bits(*a)).collect()
 }
 
-fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
+pub(super) fn shared_kernel(a: f64, horizon: f64) -> Arc<ElementKernel> {
     let built = KERNELS.get_or_build((a.to_bits(), horizon.to_bits()), || Some(ElementKernel::new(a, horizon)));
     built.expect("ElementKernel::new always gives tables")
-}
-
-/// Immutable tables of an instance (rebuilt from parameters and settings, never serialized).
-#[derive(Debug)]
-pub(super) struct Kernel {
-    pub(super) el: [Arc<ElementKernel>; 2],
-    /// the scheme's error after a kink (`kink_tables.rs`), added to the outputs; `None` for
-    /// the probes that measure it and where the exact ramp response is not available
-    pub(super) kinks: Option<Arc<KinkTables>>,
-}
-
-impl Drop for Kernel {
-    /// Tables that no other instance uses leave the caches with this instance, so nothing
-    /// outlives the last instance (a weak reference would keep the allocation alive).
-    fn drop(&mut self) {
-        if let Some(t) = &self.kinks {
-            TABLES.release(t, 1);
-        }
-        for e in &self.el {
-            let own = self.el.iter().filter(|x| Arc::ptr_eq(x, e)).count();
-            KERNELS.release(e, own);
-        }
-    }
-}
-
-/// The tables of an instance: the element kernels for the settings' design horizon and the
-/// kink tables measured above the stepper (`calibration.rs`), `None` for the probes that
-/// measure them and where the exact ramp response is not available.
-pub(super) fn build_kernel(p: &Params, s: &Settings, substeps: u64, kinks: Option<Arc<KinkTables>>) -> Kernel {
-    // the design horizon in internal steps: horizon_steps counts steps of max_step
-    let horizon = s.horizon_steps * substeps as f64;
-    Kernel { el: [shared_kernel(p.alpha1, horizon), shared_kernel(p.alpha2, horizon)], kinks }
 }
