@@ -4,13 +4,13 @@
 //!
 //! Scheme, on a uniform internal grid `t_n = t0 + n h`, `h = max_step / substeps`
 //! (`Settings::substeps`: more than one internal step per max_step only where the mass
-//! integration needs it), or a divisor of the first communication step (`first_grid_step`):
+//! integration needs it), or a divisor of the first communication step (`Grid::first_step`):
 //! - each fractional derivative by convolution quadrature based on BDF-`p`
 //!   (`weights.rs`), `D^a v(t_n) ~ h^{-a} sum_j omega_j v_{n-j}`, applied to
 //!   `v = u - u(t0)` (the history before t0 is constant: Caputo-type memory), with Lubich
 //!   starting weights exact for `v = t` and `t^2` after the inputs' kink at t0
 //!   (`starting_weights.rs`; level 1, which knows only `v_1`, gets the inputs' curvature as
-//!   a separate term), and the same correction for kinks later in the run (`Kink`);
+//!   a separate term), and the same correction for kinks later in the run (`kinks::Kink`);
 //!   the last `RECENT` weights are exact, the far history is the sum-of-exponentials
 //!   recursion of `soe.rs` (or, in `Memory::Full`, the same weights summed over the whole
 //!   history);
@@ -30,7 +30,7 @@
 //! instant, so every level uses the master's own samples and `outputs_with` is the true
 //! direct feedthrough. When a communication step holds several internal levels, they were
 //! solved with the Taylor polynomial of the sample at its start and move with the master's
-//! value at its end (`interval_response`): sub-stepping loses nothing against one internal
+//! value at its end (`IntervalResponse::compute`): sub-stepping loses nothing against one internal
 //! step per point. Points that differ from a grid node by rounding are on it
 //! (`snap_tolerance`); points genuinely between nodes get dense output from a provisional
 //! level n+1. Grid times are `t0 + n h` from integers, so nothing accumulates.

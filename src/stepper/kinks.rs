@@ -108,7 +108,7 @@ impl KinkRegistry {
     /// Registers a kink at the current node when the master's slope for the step starting
     /// now differs from the slope its input model had on the way in (see [`Kink`]). The
     /// model over the last step `[t_a, t_b]` is the Taylor polynomial of the sample at t_a
-    /// plus `e s^q` (`interval_response`), whose slope at t_b is `T'(t_b) + q e / H`. For a
+    /// plus `e s^q` (`IntervalResponse::compute`), whose slope at t_b is `T'(t_b) + q e / H`. For a
     /// smooth input sampled with its derivative the jump is `O(H^2 x''')`, a small fraction
     /// of the change of the slope over the step; a kink makes it the whole change
     /// (KINK_SLOPE_RATIO between). A master that gives secant slopes (a table with a node at
@@ -129,7 +129,7 @@ impl KinkRegistry {
             }
             let slot = (0..MAX_KINKS).min_by_key(|&j| self.slots[j].level).unwrap_or(0);
             // the higher jumps of the inputs with a kink: provisional (the master's second
-            // derivative, 0 with order 1) until the next sample (`close_jumps`)
+            // derivative, 0 with order 1) until the next sample (`KinkRegistry::close`)
             let left = masked(slope, model.end(), [[0.0; 2]; 2]);
             let higher = masked(slope, [ddx, [0.0; 2]], left);
             self.slots[slot] = Kink { level, slope, higher, left };

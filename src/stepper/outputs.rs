@@ -64,7 +64,7 @@ impl Isolator {
     /// [`Isolator::outputs_with`] with the master's slopes for the current time where it
     /// has given them (`None`: not known yet). At the end of a communication step of several
     /// internal levels a slope completes the step's input model (the Hermite term of
-    /// `interval_response`, which the next step applies anyway), so the outputs are those the
+    /// `IntervalResponse::compute`, which the next step applies anyway), so the outputs are those the
     /// next step will commit; without it the last step's slope term is missing from them
     /// (measured: 5.6e-6 of the peak instead of 3.1e-8 at t >= 1 ms on the step-like input at
     /// alpha = 0.8, `tests/stepper_orders_and_kinks.rs`). Elsewhere, and for an input with a
@@ -309,7 +309,7 @@ impl Isolator {
         self.jumps_now(x, slopes).map_or([0.0; 2], |j| j.hermite_g(slopes.map(|d| d.is_some())))
     }
 
-    /// [`Isolator::slope_jumps`] of the master's sample `x`, `slopes` (`None`: not given) at
+    /// `kinks::slope_jumps` of the master's sample `x`, `slopes` (`None`: not given) at
     /// the current time, the node that ends the pending step.
     pub(super) fn jumps_now(&self, x: [f64; 2], slopes: [Option<f64>; 2]) -> Option<SlopeJumps> {
         let sample = Input { x, dx: slopes.map(|d| d.unwrap_or(0.0)), ddx: [0.0; 2] };
