@@ -80,13 +80,14 @@ impl ElementKernel {
         let order = bdf_order(a);
         let mut rec = WeightRecursion::new(a, order);
         rec.extend_to(RECENT.max(CORRECTION_LEN).max(MAX_CORRECTED_LEVELS));
-        let corr = starting_weights(&cq_errors(&rec.w, a, CORRECTION_LEN));
+        let errors = cq_errors(&rec.w, a, CORRECTION_LEN);
+        let corr = starting_weights(&errors);
         let modes = far_modes(a, order, RECENT, horizon);
         let far_c: Vec<f64> = modes.iter().map(|m| m.c * exp(-(RECENT as f64 + 1.0) * m.x)).collect();
         let far_d: Vec<f64> = modes.iter().map(|m| -exp_m1(-m.x)).collect();
         // padded to whole vector lanes with inert modes (N = v each step, weight 0)
         let (far_c, far_d) = (Aligned::padded(&far_c, 0.0), Aligned::padded(&far_d, 1.0));
-        let kink_cq = cq_errors(&rec.w, a, CORRECTION_LEN).iter().map(|e| e[0]).collect();
+        let kink_cq = errors.iter().map(|e| e[0]).collect();
         let g = gamma(2.0 - a);
         let kink_numerov = (1..=START_LEN).map(|m| numerov_residual(m, 1.0 - a) / g).collect();
         ElementKernel {
