@@ -13,6 +13,7 @@ pub mod analysis;
 pub mod elementary;
 pub mod error;
 pub mod fmi;
+pub mod input_file;
 pub mod params;
 pub mod poles;
 pub mod ramp_response;

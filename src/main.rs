@@ -21,6 +21,7 @@ use fractional_isolator::analysis::spectrum::{log_grid_iter, pole_report, spectr
 use fractional_isolator::analysis::steplike::{exact, max_error, relaxation_eq29_naive, step_response, time_grid, StepLike};
 use fractional_isolator::analysis::AnalysisError;
 use fractional_isolator::fmi::vars::{Causality, VARIABLES};
+use fractional_isolator::input_file::{json_object_members, read_text, MAX_PARAMS_FILE, MAX_SPECTRUM_FILE};
 use fractional_isolator::tolerances::FIT_PHASE_FLOOR_RAD;
 use fractional_isolator::Params;
 use num_complex::Complex64;
@@ -284,18 +285,17 @@ fn summary(w: &mut dyn Write, fmt: Format, items: &[(&str, f64)], json: Option<s
 /// ignored; any other name is refused.
 fn load_params(path: &Option<String>) -> Result<Params, String> {
     let Some(f) = path else { return Ok(Params::default()) };
-    let text = std::fs::read_to_string(f).map_err(|e| format!("cannot read parameter file {f}: {e}"))?;
+    let text = read_text(f, "parameter file", MAX_PARAMS_FILE)?;
     let p = params_from_json(&text).map_err(|e| format!("parameter file {f}: {e}"))?;
     p.validate().map_err(|e| format!("parameter file {f}: {e}"))?;
     Ok(p)
 }
 
 fn params_from_json(text: &str) -> Result<Params, String> {
-    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("{e} (expected a JSON object with the FMU parameter names)"))?;
-    let obj = v.as_object().ok_or("expected a JSON object with the FMU parameter names")?;
+    let obj = json_object_members(text).map_err(|e| format!("{e} (expected a JSON object with the FMU parameter names, each once)"))?;
     let fmu_params: Vec<&str> = VARIABLES.iter().filter(|v| v.causality == Causality::Parameter).map(|v| v.name).collect();
     let mut a = Params::default().as_array();
-    for (k, val) in obj {
+    for (k, val) in &obj {
         if let Some(i) = Params::NAMES.iter().position(|n| n == k) {
             a[i] = val.as_f64().ok_or_else(|| format!("{k} = {val}: need a number"))?;
         } else if fmu_params.contains(&k.as_str()) {
@@ -313,6 +313,13 @@ fn params_from_json(text: &str) -> Result<Params, String> {
 
 fn cmd_spectrum(a: SpectrumArgs, w: &mut dyn Write) -> Res {
     let p = load_params(&a.common.params)?;
+    // every explicit frequency checked before the header: nothing on stdout for a refusal
+    for &f in a.freqs.iter().flatten() {
+        if !(f.is_finite() && f >= 0.0) || (a.for_fit && f <= 0.0) {
+            let need = if a.for_fit { "a finite frequency > 0 (fit's format)" } else { "a finite frequency >= 0" };
+            return Err(Failure::Refused(format!("frequency {f} Hz: need {need}")));
+        }
+    }
     let freqs: Box<dyn Iterator<Item = f64>> = match a.freqs {
         Some(f) => Box::new(f.into_iter()),
         None => Box::new(log_grid_iter(a.f_lo, a.f_hi, a.n)?),
@@ -454,7 +461,7 @@ fn cmd_steplike(a: SteplikeArgs, w: &mut dyn Write) -> Res {
 }
 
 fn cmd_fit(a: FitArgs, w: &mut dyn Write) -> Res {
-    let text = std::fs::read_to_string(&a.csv).map_err(|e| format!("cannot read {}: {e}", a.csv))?;
+    let text = read_text(&a.csv, "measured spectrum", MAX_SPECTRUM_FILE)?;
     let data = parse_csv(&text).map_err(|e| format!("{}: {e}", a.csv))?;
     let start = match a.start {
         Some(f) => Some(load_params(&Some(f))?),
