@@ -40,6 +40,6 @@ pub mod weights;
 
 pub use isolator::{Input, Isolator, Outputs};
 pub use kernel::{cached_kernels, RECENT};
-pub use settings::{Memory, Settings, MAX_HORIZON_STEPS};
+pub use settings::{Memory, Settings, MAX_HORIZON_STEPS, MAX_STEPS_PER_CALL};
 pub use state::IsolatorState;
 pub use weights::bdf_order;

@@ -25,6 +25,13 @@ pub const STABLE_OMEGA_H: f64 = 1.0;
 /// stall the master.
 pub const MAX_SUBSTEPS: u64 = 10_000;
 
+/// Largest number of internal steps one call of the step may take (`Isolator::step_to`, so
+/// one fmi2DoStep): 1e7 steps are 0.4 to 1 s of work at 40 to 100 ns per step (README
+/// "Speed"), so a master can always cancel a run within about a second; a longer
+/// communication step is refused with the longest one that is accepted. A step of 1 s at the
+/// default max_step of 1e-5 s takes 1e5.
+pub const MAX_STEPS_PER_CALL: u64 = 10_000_000;
+
 /// How the far history is kept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Memory {

@@ -18,7 +18,7 @@ use super::kernel::CORRECTION_LEN;
 use super::kinks::{slope_jumps, OpenJumps};
 use super::lanes::{run, AtWidth, Width};
 use super::level::{Level, LevelContext};
-use super::settings::Memory;
+use super::settings::{Memory, MAX_STEPS_PER_CALL};
 use super::start_up::StartUp;
 use super::dense_output::dense_output;
 use crate::error::Error;
@@ -66,6 +66,18 @@ fn node_before(n: f64) -> f64 {
 #[inline(never)]
 fn bad_step_size(dt: f64) -> Error {
     Error::Step { dt, reason: "the step size must be finite and > 0".into() }
+}
+
+#[cold]
+#[inline(never)]
+fn too_many_steps(dt: f64, steps: f64, h: f64) -> Error {
+    Error::Step {
+        dt,
+        reason: format!(
+            "the step needs {steps:e} internal steps of {h:e} s, at most {MAX_STEPS_PER_CALL:e} per call (about 1 s of work): a communication step of at most {:e} s, or a larger max_step",
+            MAX_STEPS_PER_CALL as f64 * h
+        ),
+    }
 }
 
 #[cold]
@@ -191,6 +203,9 @@ impl Isolator {
         }
         if !(n_end + 1.0 <= self.st.settings.horizon_steps * g.substeps as f64) {
             return Err(self.past_horizon(dt, t_end, n_end));
+        }
+        if !(n_end - self.st.committed.n as f64 <= MAX_STEPS_PER_CALL as f64) {
+            return Err(too_many_steps(dt, n_end - self.st.committed.n as f64, h));
         }
         // the node's time from the float (an integer: the grid time without converting back)
         let node_end = g.t0 + n_end * h;
