@@ -2,6 +2,7 @@
 
 use crate::params::ParamError;
 use crate::poles::PoleError;
+use std::borrow::Cow;
 use std::fmt;
 
 /// Errors of the time stepper and of the analysis functions.
@@ -10,7 +11,7 @@ pub enum Error {
     /// a physical parameter out of range
     Param(ParamError),
     /// a solver setting out of range
-    Setting { name: &'static str, value: f64, allowed: &'static str },
+    Setting { name: &'static str, value: f64, allowed: Cow<'static, str> },
     /// a non-finite or otherwise unusable input value
     Input { name: &'static str, value: f64, allowed: &'static str },
     /// a step that cannot be taken (dt <= 0, non-finite, past the design horizon, ...)

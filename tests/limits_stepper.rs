@@ -25,3 +25,22 @@ fn a_step_of_more_than_the_limit_of_internal_steps_is_refused_with_advice_that_w
     let mut over = before.clone();
     assert!(over.step_to(x * (1.0 + 1e-6) + 2e-12, &inp).is_err());
 }
+
+#[test]
+fn a_huge_max_step_is_refused_naming_the_largest_that_is_accepted() {
+    // measured before: max_step = 1e300 was refused with a message blaming "a tiny m, a huge k or c"
+    let p = Params::default();
+    let s = Settings { max_step: 1e300, ..Settings::default() };
+    let e = s.validate(&p).unwrap_err().to_string();
+    assert!(e.contains("max_step <= ") && !e.contains("tiny m"), "{e}");
+    let x: f64 = e.split("max_step <= ").nth(1).and_then(|r| r.split(' ').next()).and_then(|v| v.parse().ok()).expect("a bound");
+    // the default bushing's stiffest mode needs h of about 3e-5 s: the bound is 1e4 of them
+    assert!(x > 0.01 && x < 10.0, "{x}");
+    Settings { max_step: x, ..s }.validate(&p).unwrap();
+    assert!(Settings { max_step: x * 1.01, ..s }.validate(&p).is_err());
+    // a bushing with a tiny mass gets a tiny bound, and the bound is accepted there too
+    let light = Params { m: 1e-12, ..p };
+    let e = Settings::default().validate(&light).unwrap_err().to_string();
+    let x: f64 = e.split("max_step <= ").nth(1).and_then(|r| r.split(' ').next()).and_then(|v| v.parse().ok()).expect("a bound");
+    Settings { max_step: x, ..Settings::default() }.validate(&light).unwrap();
+}

@@ -67,23 +67,44 @@ impl Settings {
         p.validate()?;
         let h = self.max_step;
         if !(h.is_finite() && h > 0.0) {
-            return Err(Error::Setting { name: "max_step", value: h, allowed: "finite max_step > 0 [s]" });
+            return Err(Error::Setting { name: "max_step", value: h, allowed: "finite max_step > 0 [s]".into() });
         }
         if !(self.horizon_steps.is_finite() && self.horizon_steps >= 1e3 && self.horizon_steps <= MAX_HORIZON_STEPS) {
             return Err(Error::Setting {
                 name: "horizon_steps",
                 value: self.horizon_steps,
-                allowed: "1e3 <= horizon_steps <= 1e15 (number of steps of max_step)",
+                allowed: "1e3 <= horizon_steps <= 1e15 (number of steps of max_step)".into(),
             });
         }
         if self.stability_ratio(p, h / MAX_SUBSTEPS as f64) > STABLE_OMEGA_H * STABLE_OMEGA_H {
+            let h_max = self.stable_step(p);
             return Err(Error::Setting {
                 name: "max_step",
                 value: h,
-                allowed: "a bushing whose stiffest internal mode (omega_max^2 = (k1 + k2 + c1 (delta/h)^alpha1 + c2 (delta/h)^alpha2)/m) the grid can follow with at most 1e4 internal steps per max_step: the parameters (a tiny m, a huge k or c) make it faster than that",
+                allowed: format!(
+                    "max_step <= {:e} s for this bushing: its stiffest internal mode (omega_max^2 = (k1 + k2 + c1 (delta/h)^alpha1 + c2 (delta/h)^alpha2)/m) needs internal steps h <= {h_max:e} s, at most 1e4 of them per max_step",
+                    h_max * MAX_SUBSTEPS as f64
+                )
+                .into(),
             });
         }
         Ok(())
+    }
+
+    /// The largest internal step that follows the bushing's stiffest mode,
+    /// `(h omega_max)^2 <= STABLE_OMEGA_H^2` (the ratio grows with h: bisection in ln h).
+    fn stable_step(&self, p: &Params) -> f64 {
+        let lim = STABLE_OMEGA_H * STABLE_OMEGA_H;
+        let (mut lo, mut hi) = (1e-300_f64, 1e300_f64);
+        for _ in 0..200 {
+            let mid = lo.sqrt() * hi.sqrt();
+            if self.stability_ratio(p, mid) <= lim {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
     }
 
     /// `(h omega_max)^2` at the internal step h (see [`Settings::substeps`]).

@@ -68,7 +68,7 @@ impl Clone for IsolatorState {
 }
 
 pub(super) fn bad_state(name: &'static str, value: f64, allowed: &'static str) -> Error {
-    Error::Setting { name, value, allowed }
+    Error::Setting { name, value, allowed: allowed.into() }
 }
 
 /// Finite, and far enough from overflow that the next step stays finite.
