@@ -316,7 +316,7 @@ fn cmd_spectrum(a: SpectrumArgs, w: &mut dyn Write) -> Res {
     // every explicit frequency checked before the header: nothing on stdout for a refusal
     for &f in a.freqs.iter().flatten() {
         if !(f.is_finite() && f >= 0.0) || (a.for_fit && f <= 0.0) {
-            let need = if a.for_fit { "a finite frequency > 0 (fit's format)" } else { "a finite frequency >= 0" };
+            let need = if a.for_fit { "a finite f > 0 (fit's format)" } else { "a finite f >= 0" };
             return Err(Failure::Refused(format!("frequency {f} Hz: need {need}")));
         }
     }
