@@ -22,11 +22,14 @@ use crate::tolerances::{
 };
 use num_complex::Complex64;
 use std::f64::consts::PI;
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Sub};
 use crate::elementary::{cos, exp, exp_m1, ln, norm, powf, sin};
 
 /// Modified Lentz: a denominator smaller than this is replaced by it (Press et al. 5.2;
 /// part of the algorithm, not a tolerance).
 const LENTZ_TINY: f64 = 1e-300;
+/// Its reciprocal, the start value of Lentz's C.
+const LENTZ_HUGE: f64 = 1.0 / LENTZ_TINY;
 
 const LANCZOS_G: f64 = 7.0;
 const LANCZOS: [f64; 9] = [
@@ -185,31 +188,79 @@ fn algebraic_part_cf(b: f64, z: Complex64) -> Complex64 {
     if b == 1.0 {
         return Complex64::new(0.0, 0.0);
     }
-    let s = b - 1.0;
-    let tiny = Complex64::new(LENTZ_TINY, 0.0);
-    let mut bb = z + 1.0 - s;
-    let mut c = Complex64::new(1.0 / LENTZ_TINY, 0.0);
-    let mut d = Complex64::new(1.0, 0.0) / bb;
+    (1.0 - b) * upper_gamma_cf(b - 1.0, z, HYP1F1_CF_REL_TOL, MAX_CF_ITER)
+}
+
+/// A number the continued fraction of [`upper_gamma_cf`] is evaluated in: f64 for the real
+/// incomplete gamma function (src/analysis/incomplete_gamma.rs), Complex64 for 1F1 here.
+pub(crate) trait LentzNumber:
+    Copy + Add<Output = Self> + Add<f64, Output = Self> + Sub<f64, Output = Self> + Mul<Output = Self> + Div<Output = Self> + AddAssign<f64> + MulAssign
+{
+    fn real(x: f64) -> Self;
+    /// |x|, compared with the Lentz guard and the tolerance
+    fn size(self) -> f64;
+}
+
+impl LentzNumber for f64 {
+    fn real(x: f64) -> Self {
+        x
+    }
+    fn size(self) -> f64 {
+        self.abs()
+    }
+}
+
+impl LentzNumber for Complex64 {
+    fn real(x: f64) -> Self {
+        Complex64::new(x, 0.0)
+    }
+    fn size(self) -> f64 {
+        norm(self)
+    }
+}
+
+/// The even contraction of Legendre's continued fraction for the upper incomplete gamma
+/// function, `Gamma(a, x) = e^-x x^a h` (DLMF 8.9.2; Numerical Recipes 6.2), by the
+/// modified Lentz algorithm: returns `h = 1/(x + 1 - a - 1 (1 - a)/(x + 3 - a - ...))`,
+/// stopping when a factor is within `tol` of 1 or after `max_iter` terms. One
+/// implementation for the real `Q(a, x)` of the relaxation estimate and the complex
+/// algebraic part of 1F1 here: the same operations in the same order as each had, so
+/// each gives the bits it gave; the callers differ only in `tol` and `max_iter` (their
+/// own accuracy targets).
+pub(crate) fn upper_gamma_cf<T: LentzNumber>(a: f64, x: T, tol: f64, max_iter: usize) -> T
+where
+    f64: Mul<T, Output = T> + Div<T, Output = T>,
+{
+    let tiny = T::real(LENTZ_TINY);
+    let mut b = x + 1.0 - a;
+    let mut c = T::real(LENTZ_HUGE);
+    let mut d = T::real(1.0) / b;
     let mut h = d;
-    for i in 1..MAX_CF_ITER {
-        let an = -(i as f64) * (i as f64 - s);
-        bb += 2.0;
-        d = an * d + bb;
-        if norm(d) < LENTZ_TINY {
+    for i in 1..max_iter {
+        let an = lentz_numerator(i, a);
+        b += 2.0;
+        d = an * d + b;
+        if d.size() < LENTZ_TINY {
             d = tiny;
         }
-        c = bb + an / c;
-        if norm(c) < LENTZ_TINY {
+        c = b + an / c;
+        if c.size() < LENTZ_TINY {
             c = tiny;
         }
-        d = Complex64::new(1.0, 0.0) / d;
+        d = T::real(1.0) / d;
         let del = d * c;
         h *= del;
-        if norm(del - 1.0) < HYP1F1_CF_REL_TOL {
+        if (del - 1.0).size() < tol {
             break;
         }
     }
-    (1.0 - b) * h
+    h
+}
+
+/// The numerator `-i (i - a)` of the contracted fraction's i-th term (outside the generic
+/// function, where `f64 * f64` would be ambiguous with its `f64 * T` bound).
+fn lentz_numerator(i: usize, a: f64) -> f64 {
+    -(i as f64) * (i as f64 - a)
 }
 
 /// Nodes and weights of the n-point Gauss–Legendre rule on [-1, 1] (Newton's method on

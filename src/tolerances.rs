@@ -103,9 +103,6 @@ pub const FIT_UNDETERMINED_REL_STD: f64 = 0.25;
 /// Parameter fit: singular values of the scaled Jacobian below this fraction of the largest
 /// are reported as (numerically) unidentifiable directions.
 pub const FIT_SINGULAR_RATIO: f64 = 1e-6;
-/// Parameter fit: floor on the residual variance used for standard errors (relative data
-/// error; keeps noise-free fits from reporting zero uncertainty).
-pub const FIT_SIGMA_FLOOR: f64 = 1e-3;
 
 // fmi
 /// fmi2DoStep: a communication point matches the instance time t when it differs by at most
@@ -164,6 +161,69 @@ pub const FIT_EQUIVALENT_CHI2: f64 = 18.5;
 /// Fit with `--noise relative-phase`: phases below this [rad] are weighted as if they were
 /// this large (a 1 % error of a zero phase is not a zero error).
 pub const FIT_PHASE_FLOOR_RAD: f64 = 1e-3;
+/// Parameter fit, screening: ftol and xtol of the short LM runs. Screening only ranks the
+/// starts (the best are converged with `FIT_TOL` afterwards), so it stops at 1e-10 relative
+/// change rather than spending evaluations on digits the ranking does not use.
+pub const FIT_SCREEN_TOL: f64 = 1e-10;
+/// Parameter fit, screening: gtol of the short LM runs (the gradient test, two decades
+/// below `FIT_SCREEN_TOL` so that a slow valley is not taken for a minimum).
+pub const FIT_SCREEN_GTOL: f64 = 1e-12;
+/// Parameter fit: the prior weights after the regularised run, as factors of
+/// `FIT_PRIOR_ROW_WEIGHT`, ending with 0 (no prior). Each stage starts at the previous end
+/// point and must stay within `FIT_POLISH_MAX_MOVE` of it: steps of 10x keep each stage
+/// close to the last; four stages cost four LM runs.
+pub const FIT_PRIOR_CONTINUATION: [f64; 4] = [0.1, 0.01, 1e-4, 0.0];
+/// Parameter fit: logit alpha is clamped to +-this before the logistic (1/(1 + e^-30) =
+/// 1 - 9e-14: alpha stays strictly inside (0, 1) in double precision, where at ~37 it rounds
+/// to 1; no spectrum tells alpha = 1 - 1e-13 from 1 - 1e-14).
+pub const FIT_LOGIT_CLAMP: f64 = 30.0;
+/// Parameter fit: ln m, ln k_i, ln c_i are clamped to +-this before the exponential (e^600 =
+/// 4e260: finite, so a wild LM trial gives non-finite residuals, which LM rejects, rather
+/// than infinite parameters).
+pub const FIT_LN_CLAMP: f64 = 600.0;
+/// Parameter fit: the smallest positive value kept where a division or a logarithm needs
+/// > 0 (the divisor of a phase weight, `--noise relative-phase` with a floor of 0 at a zero
+/// phase; a coefficient of the damping-law fit at its bound): a guard, not a tolerance.
+pub const FIT_TINY: f64 = 1e-300;
+/// Parameter fit, start values: the phase at the lowest frequency is clamped to this range
+/// [rad] before the damping is derived from tan(phase): below 1e-4 rad the phase is at the
+/// noise level of any measurement (tan -> 0 would give c = 0), above 1.2 rad (69 deg) tan
+/// grows without bound; the fit corrects the start either way.
+pub const FIT_START_PHASE_RANGE_RAD: (f64, f64) = (1e-4, 1.2);
+/// Parameter fit, start values: a spring or damping coefficient the damping-law fit puts at
+/// its bound 0 is set to this fraction of the other coefficient (the ln transform needs
+/// > 0; 1e-9 of the other is below any measurement's resolution). Values the least squares
+/// itself gives are floored at `FIT_TINY` first.
+pub const FIT_START_BOUND_RATIO: f64 = 1e-9;
+/// Parameter fit, start values: points of the scan of the damping-law exponent on
+/// [0.01, 0.99] before the golden section (49: steps of 0.02, finer than the basin of a
+/// single exponent; each point is a 2x2 least squares over all lines).
+pub const FIT_START_ALPHA_SCAN: usize = 49;
+/// Parameter fit, start values: golden-section reductions after the exponent scan
+/// (0.618^40 of a 0.04 bracket: 2e-10, below the start's accuracy needs; 40 cheap
+/// evaluations).
+pub const FIT_START_ALPHA_GOLDEN: usize = 40;
+/// Parameter fit, algebraic start: points of the scan of ln m over three decades (90: 30 per
+/// decade, several inside the basin of the mass on the test spectra).
+pub const FIT_START_MASS_SCAN: usize = 90;
+/// Parameter fit, algebraic start: golden-section reductions after the mass scan (0.618^50 of
+/// a bracket of two scan steps: 5e-12 in ln m, so noise-free data give the exact mass to
+/// the fit's rounding level).
+pub const FIT_START_MASS_GOLDEN: usize = 50;
+/// Parameter fit, standard errors: singular values below this fraction of the largest are
+/// exact null directions (at the rounding of the Jacobian, ~100 eps): their variance is
+/// `FIT_NULL_VARIANCE`, not 1/s^2 of a rounding error.
+pub const FIT_NULL_SINGULAR_RATIO: f64 = 1e-14;
+/// Parameter fit, standard errors: the variance given to a null direction (effectively
+/// infinite, but finite so that the correlations stay computable).
+pub const FIT_NULL_VARIANCE: f64 = 1e300;
+/// Parameter fit: a relative standard error above this comes from a null direction
+/// (`FIT_NULL_VARIANCE`) and is reported as unbounded rather than as a number.
+pub const FIT_UNBOUNDED_REL_STD: f64 = 1e100;
+/// Parameter fit: a parameter whose component in a near-null singular vector (unit length)
+/// exceeds this loads that direction and is reported as undetermined (0.3: about 10 % of
+/// the direction's weight; smaller components are shared by many parameters).
+pub const FIT_NULL_LOADING: f64 = 0.3;
 
 /// Nodes of the fixed Talbot contour of `ramp_response.rs`: the truncation error falls like
 /// `10^{-0.6 M}` and the rounding grows like `e^{0.4 M}` eps (Abate & Valkó 2004); 24 gives

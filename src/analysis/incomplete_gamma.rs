@@ -24,6 +24,7 @@
 use crate::tolerances::{IGAMMA_ASYMPTOTIC_MIN_X, IGAMMA_MAX_TERMS, IGAMMA_REL_TOL};
 use crate::elementary::{exp, ln, powf};
 
+use crate::special::upper_gamma_cf;
 pub use crate::special::{gamma, ln_gamma};
 
 /// Regularized lower incomplete gamma `P(a, x)` and upper `Q(a, x) = 1 - P`, for `a > 0`,
@@ -49,30 +50,8 @@ pub fn gamma_pq(a: f64, x: f64) -> (f64, f64) {
         let p = sum * exp(lnpref);
         (p, 1.0 - p)
     } else {
-        // Q by the modified Lentz continued fraction
-        let tiny = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..IGAMMA_MAX_TERMS {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let del = d * c;
-            h *= del;
-            if (del - 1.0).abs() < IGAMMA_REL_TOL {
-                break;
-            }
-        }
+        // Q by the modified Lentz continued fraction (shared with 1F1's algebraic part)
+        let h = upper_gamma_cf(a, x, IGAMMA_REL_TOL, IGAMMA_MAX_TERMS);
         let q = exp(lnpref) * h;
         (1.0 - q, q)
     }
