@@ -181,8 +181,8 @@ pub const FIT_LOGIT_CLAMP: f64 = 30.0;
 /// 4e260: finite, so a wild LM trial gives non-finite residuals, which LM rejects, rather
 /// than infinite parameters).
 pub const FIT_LN_CLAMP: f64 = 600.0;
-/// Parameter fit: the smallest positive value kept where a division or a logarithm needs
-/// > 0 (the divisor of a phase weight, `--noise relative-phase` with a floor of 0 at a zero
+/// Parameter fit: the smallest positive value kept where a division or a logarithm needs a
+/// positive value (the divisor of a phase weight, `--noise relative-phase` with a floor of 0 at a zero
 /// phase; a coefficient of the damping-law fit at its bound): a guard, not a tolerance.
 pub const FIT_TINY: f64 = 1e-300;
 /// Parameter fit, start values: the phase at the lowest frequency is clamped to this range
@@ -191,8 +191,8 @@ pub const FIT_TINY: f64 = 1e-300;
 /// grows without bound; the fit corrects the start either way.
 pub const FIT_START_PHASE_RANGE_RAD: (f64, f64) = (1e-4, 1.2);
 /// Parameter fit, start values: a spring or damping coefficient the damping-law fit puts at
-/// its bound 0 is set to this fraction of the other coefficient (the ln transform needs
-/// > 0; 1e-9 of the other is below any measurement's resolution). Values the least squares
+/// its bound 0 is set to this fraction of the other coefficient (the ln transform needs a
+/// positive value; 1e-9 of the other is below any measurement's resolution). Values the least squares
 /// itself gives are floored at `FIT_TINY` first.
 pub const FIT_START_BOUND_RATIO: f64 = 1e-9;
 /// Parameter fit, start values: points of the scan of the damping-law exponent on
