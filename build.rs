@@ -1,13 +1,18 @@
 //! Build script: modelDescription/modelDescription.xml is the single source of truth of the
-//! FMU's interface. It is parsed here and checked against what the Rust side needs (the table
-//! `NEEDED` below); the value references, names, causalities, start values, GUID, log
+//! FMU's interface. It is parsed here and checked against what the FMI glue supports (Real
+//! inputs and outputs, fixed Real/Integer/Enumeration parameters, start values, ...); the
+//! `Var` enum (one variant per variable, named after it: `max_step` -> `MaxStep`), the value
+//! references, names, causalities, start values, the input and output index maps, GUID, log
 //! categories and default experiment are generated into `$OUT_DIR/model_description.rs`,
 //! which `src/fmi/vars.rs` includes. Any inconsistency fails the build with a message that
-//! names the variable.
+//! names the variable. What the bushing needs of each variable (a Real input, a fixed
+//! parameter, ...) is checked where it is used, at compile time, by the table of
+//! src/fmi/bushing.rs (an exhaustive `match` over `Var` and a const check per row): adding
+//! a variable touches the XML and that table only.
 //!
 //! Steps (one function each): [`parse`] the XML into [`Description`]; [`check_root`] (FMI
 //! version, GUID, model identifier, capabilities, log categories); [`check_variables`]
-//! against `NEEDED`, each start value by [`start_value`]; [`check_model_structure`];
+//! (kinds, identifiers), each start value by [`start_value`]; [`check_model_structure`];
 //! [`generate`] the Rust source.
 
 use quick_xml::events::{BytesStart, Event};
@@ -19,24 +24,13 @@ use std::path::PathBuf;
 const XML: &str = "modelDescription/modelDescription.xml";
 const MODEL_IDENTIFIER: &str = "FractionalIsolator";
 
-/// What the Rust side needs: (name, Rust identifier, base type, causality, variability).
-const NEEDED: &[(&str, &str, &str, &str, &str)] = &[
-    ("x1", "X1", "Real", "input", "continuous"),
-    ("x2", "X2", "Real", "input", "continuous"),
-    ("F1", "F1", "Real", "output", "continuous"),
-    ("F2", "F2", "Real", "output", "continuous"),
-    ("y", "Y", "Real", "output", "continuous"),
-    ("m", "M", "Real", "parameter", "fixed"),
-    ("k1", "K1", "Real", "parameter", "fixed"),
-    ("k2", "K2", "Real", "parameter", "fixed"),
-    ("c1", "C1", "Real", "parameter", "fixed"),
-    ("c2", "C2", "Real", "parameter", "fixed"),
-    ("alpha1", "Alpha1", "Real", "parameter", "fixed"),
-    ("alpha2", "Alpha2", "Real", "parameter", "fixed"),
-    ("max_step", "MaxStep", "Real", "parameter", "fixed"),
-    ("horizon", "Horizon", "Real", "parameter", "fixed"),
-    ("memory", "Memory", "Integer", "parameter", "fixed"),
-    ("input_extrapolation", "InputExtrapolation", "Integer", "parameter", "fixed"),
+/// The kinds of variable the FMI glue implements: (causality, variability, base types).
+/// Inputs and outputs are Real (the glue keeps them in f64 arrays indexed by the generated
+/// maps); parameters are fixed (no tunable parameters: see the README's limitations).
+const SUPPORTED: &[(&str, &str, &[&str])] = &[
+    ("input", "continuous", &["Real"]),
+    ("output", "continuous", &["Real"]),
+    ("parameter", "fixed", &["Real", "Integer", "Enumeration"]),
 ];
 
 /// Capabilities the implementation relies on (attribute, required value).
@@ -121,9 +115,9 @@ fn main() {
     let text = std::fs::read_to_string(manifest.join(XML)).unwrap_or_else(|e| fail(format!("cannot read: {e}")));
     let d = parse(&text);
     let root = check_root(&d);
-    let (gen_vars, by_name, out_idx) = check_variables(&d);
+    let (gen_vars, idents, out_idx) = check_variables(&d);
     check_model_structure(&d, &out_idx);
-    let g = generate(&d, &root, &gen_vars, &by_name);
+    let g = generate(&d, &root, &gen_vars, &idents);
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("model_description.rs");
     std::fs::write(&out, g).unwrap_or_else(|e| fail(format!("cannot write {}: {e}", out.display())));
 }
@@ -267,55 +261,75 @@ fn check_root(d: &Description) -> Root {
     Root { guid, model_name }
 }
 
-/// Every declared variable against `NEEDED` (and the reverse); returns the generated
-/// `VarInfo` lines, the variables by name and the ModelVariables indices of the outputs.
-fn check_variables(d: &Description) -> (String, HashMap<&str, &Variable>, Vec<usize>) {
-    let mut by_name: HashMap<&str, &Variable> = HashMap::new();
-    let mut vrs: HashSet<u32> = HashSet::new();
-    for v in &d.vars {
-        if v.base_type.is_empty() {
-            fail(format!("variable {}: no type element (Real/Integer/Boolean/String/Enumeration)", v.name));
-        }
-        if by_name.insert(&v.name, v).is_some() {
-            fail(format!("variable {} is declared twice", v.name));
-        }
-        if !vrs.insert(v.vr) {
-            fail(format!("variable {}: valueReference {} is used by another variable", v.name, v.vr));
-        }
-        if !NEEDED.iter().any(|n| n.0 == v.name) {
-            fail(format!("variable {} has no counterpart on the Rust side (add it to build.rs NEEDED and src/fmi)", v.name));
-        }
+/// The Rust identifier of a variable: its name in upper camel case (`x1` -> `X1`,
+/// `max_step` -> `MaxStep`, `F1` -> `F1`).
+fn ident(name: &str) -> String {
+    let id: String = name
+        .split('_')
+        .map(|part| {
+            let mut c = part.chars();
+            c.next().map(|f| f.to_ascii_uppercase().to_string() + c.as_str()).unwrap_or_default()
+        })
+        .collect();
+    let valid = id.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && id.chars().all(|c| c.is_ascii_alphanumeric());
+    if !valid {
+        fail(format!("variable {name}: the name gives no Rust identifier (letters, digits and '_', starting with a letter)"));
     }
+    id
+}
+
+/// Every declared variable: a kind the glue supports ([`SUPPORTED`]), a unique name, value
+/// reference and identifier, a valid start value; returns the generated `VarInfo` lines, the
+/// identifiers (ModelVariables order) and the ModelVariables indices of the outputs.
+fn check_variables(d: &Description) -> (String, Vec<String>, Vec<usize>) {
+    let mut names: HashSet<&str> = HashSet::new();
+    let mut vrs: HashSet<u32> = HashSet::new();
+    let mut idents: Vec<String> = Vec::new();
     let mut gen_vars = String::new();
     let mut out_idx = Vec::new();
-    for (name, ident, ty, caus, var) in NEEDED {
-        let v = by_name
-            .get(name)
-            .unwrap_or_else(|| fail(format!("variable {name} is needed by the Rust side but missing")));
-        if v.base_type != *ty {
-            fail(format!("variable {name}: type is {}, the Rust side needs {ty}", v.base_type));
+    for v in &d.vars {
+        let name = &v.name;
+        let ty = v.base_type.as_str();
+        if ty.is_empty() {
+            fail(format!("variable {name}: no type element (Real/Integer/Boolean/String/Enumeration)"));
         }
-        if v.causality != *caus {
-            fail(format!("variable {name}: causality is {}, the Rust side needs {caus}", v.causality));
+        if !names.insert(name) {
+            fail(format!("variable {name} is declared twice"));
         }
-        if v.variability != *var {
-            fail(format!("variable {name}: variability is {}, the Rust side needs {var}", v.variability));
+        if !vrs.insert(v.vr) {
+            fail(format!("variable {name}: valueReference {} is used by another variable", v.vr));
         }
-        if *caus == "output" {
+        let caus = v.causality.as_str();
+        match SUPPORTED.iter().find(|s| s.0 == caus) {
+            None => fail(format!("variable {name}: causality {caus} is not supported by the Rust side (input, output, parameter)")),
+            Some((_, var, _)) if v.variability != *var => {
+                fail(format!("variable {name}: variability is {}, the Rust side needs {var} for an {caus}", v.variability))
+            }
+            Some((_, _, types)) if !types.contains(&ty) => {
+                fail(format!("variable {name}: type is {ty}, the Rust side needs {} for an {caus}", types.join(" or ")))
+            }
+            Some(_) => {}
+        }
+        let id = ident(name);
+        if idents.contains(&id) {
+            fail(format!("variable {name}: its Rust identifier {id} is that of another variable"));
+        }
+        if caus == "output" {
             out_idx.push(v.index);
         }
         let start = start_value(v, ty, caus, &d.enum_items);
-        let bt = if *ty == "Enumeration" { "Integer" } else { ty };
-        let c = match *caus { "input" => "Input", "output" => "Output", _ => "Parameter" };
-        let va = match *var { "continuous" => "Continuous", _ => "Fixed" };
+        let bt = if ty == "Enumeration" { "Integer" } else { ty };
+        let c = match caus { "input" => "Input", "output" => "Output", _ => "Parameter" };
+        let va = match v.variability.as_str() { "continuous" => "Continuous", _ => "Fixed" };
         writeln!(
             gen_vars,
-            "    VarInfo {{ var: Var::{ident}, name: {name:?}, vr: {}, index: {}, base: BaseType::{bt}, causality: Causality::{c}, variability: Variability::{va}, start: {start} }},",
+            "    VarInfo {{ var: Var::{id}, name: {name:?}, vr: {}, index: {}, base: BaseType::{bt}, causality: Causality::{c}, variability: Variability::{va}, start: {start} }},",
             v.vr, v.index
         )
         .unwrap();
+        idents.push(id);
     }
-    (gen_vars, by_name, out_idx)
+    (gen_vars, idents, out_idx)
 }
 
 /// The `start` field of a variable's `VarInfo`: outputs (initial = calculated) have none;
@@ -384,7 +398,7 @@ fn default_experiment(d: &Description, k: &str) -> String {
 }
 
 /// The Rust source of `$OUT_DIR/model_description.rs`.
-fn generate(d: &Description, root: &Root, gen_vars: &str, by_name: &HashMap<&str, &Variable>) -> String {
+fn generate(d: &Description, root: &Root, gen_vars: &str, idents: &[String]) -> String {
     let (guid, model_name, categories) = (&root.guid, &root.model_name, &d.categories);
     let mut g = String::new();
     writeln!(g, "// Generated by build.rs from {XML}. Do not edit.").unwrap();
@@ -400,60 +414,107 @@ fn generate(d: &Description, root: &Root, gen_vars: &str, by_name: &HashMap<&str
     writeln!(g, "pub const DEFAULT_START_TIME: Option<f64> = {};", default_experiment(d, "startTime")).unwrap();
     writeln!(g, "pub const DEFAULT_STOP_TIME: Option<f64> = {};", default_experiment(d, "stopTime")).unwrap();
     writeln!(g, "pub const DEFAULT_STEP_SIZE: Option<f64> = {};", default_experiment(d, "stepSize")).unwrap();
-    writeln!(g, "/// The model variables the Rust side implements.").unwrap();
+    writeln!(g, "/// The model variables, in ModelVariables order.").unwrap();
     writeln!(g, "#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]").unwrap();
     writeln!(g, "pub enum Var {{").unwrap();
-    for (name, ident, ..) in NEEDED {
-        writeln!(g, "    /// `{name}`").unwrap();
-        writeln!(g, "    {ident},").unwrap();
+    for (v, id) in d.vars.iter().zip(idents) {
+        writeln!(g, "    /// `{}`", v.name).unwrap();
+        writeln!(g, "    {id},").unwrap();
     }
     writeln!(g, "}}").unwrap();
-    writeln!(g, "/// All variables, in the order of NEEDED in build.rs.").unwrap();
+    writeln!(g, "/// All variables, in ModelVariables order (`VARIABLES[v as usize]` is `v`'s).").unwrap();
     writeln!(g, "pub const VARIABLES: &[VarInfo] = &[").unwrap();
     g.push_str(gen_vars);
     writeln!(g, "];").unwrap();
     for bt in ["Real", "Integer"] {
-        // (value reference, index in VARIABLES) of the variables of this base type
-        let of_type: Vec<(u32, usize)> = NEEDED
-            .iter()
-            .enumerate()
-            .filter(|(_, (_, _, ty, ..))| (if *ty == "Enumeration" { "Integer" } else { ty }) == bt)
-            .map(|(i, (name, ..))| (by_name[name].vr, i))
-            .collect();
-        let lower = bt.to_lowercase();
-        let table = format!("{}_BY_VR", bt.to_uppercase());
-        let len = of_type.iter().map(|&(vr, _)| vr as usize + 1).max().unwrap_or(0);
-        writeln!(g, "/// The variable of base type {bt} (Enumeration counts as Integer) with this value reference.").unwrap();
-        if len <= DIRECT_INDEX_MAX {
-            // a direct index: one bounds check and one load per value reference
-            writeln!(g, "#[inline]").unwrap();
-            writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
-            writeln!(g, "    match {table}.get(vr as usize) {{ Some(v) => *v, None => None }}").unwrap();
-            writeln!(g, "}}").unwrap();
-            writeln!(g, "/// [`{lower}_var`] as a table indexed by the value reference.").unwrap();
-            writeln!(g, "static {table}: [Option<&VarInfo>; {len}] = [").unwrap();
-            for vr in 0..len as u32 {
-                match of_type.iter().find(|&&(v, _)| v == vr) {
-                    Some((_, i)) => writeln!(g, "    Some(&VARIABLES[{i}]),").unwrap(),
-                    None => writeln!(g, "    None,").unwrap(),
-                }
-            }
-            writeln!(g, "];").unwrap();
-        } else {
-            // value references too sparse for a table
-            writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
-            writeln!(g, "    match vr {{").unwrap();
-            for (vr, i) in &of_type {
-                writeln!(g, "        {vr} => Some(&VARIABLES[{i}]),").unwrap();
-            }
-            writeln!(g, "        _ => None,").unwrap();
-            writeln!(g, "    }}").unwrap();
-            writeln!(g, "}}").unwrap();
-        }
+        generate_lookup(&mut g, d, bt);
     }
     writeln!(g, "impl Var {{").unwrap();
     writeln!(g, "    /// Metadata of this variable.").unwrap();
     writeln!(g, "    pub const fn info(self) -> &'static VarInfo {{ &VARIABLES[self as usize] }}").unwrap();
     writeln!(g, "}}").unwrap();
+    generate_index_map(&mut g, d, idents, "input", "INPUTS");
+    generate_index_map(&mut g, d, idents, "output", "OUTPUTS");
     g
+}
+
+/// `{real,integer}_var(vr)`: the variable of base type `bt` (Enumeration counts as Integer)
+/// with a value reference, as a table indexed by it (up to [`DIRECT_INDEX_MAX`]) or a `match`.
+fn generate_lookup(g: &mut String, d: &Description, bt: &str) {
+    // (value reference, index in VARIABLES) of the variables of this base type
+    let of_type: Vec<(u32, usize)> = d
+        .vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| (if v.base_type == "Enumeration" { "Integer" } else { v.base_type.as_str() }) == bt)
+        .map(|(i, v)| (v.vr, i))
+        .collect();
+    let lower = bt.to_lowercase();
+    let table = format!("{}_BY_VR", bt.to_uppercase());
+    let len = of_type.iter().map(|&(vr, _)| vr as usize + 1).max().unwrap_or(0);
+    writeln!(g, "/// The variable of base type {bt} (Enumeration counts as Integer) with this value reference.").unwrap();
+    if len <= DIRECT_INDEX_MAX {
+        // a direct index: one bounds check and one load per value reference
+        writeln!(g, "#[inline]").unwrap();
+        writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
+        writeln!(g, "    match {table}.get(vr as usize) {{ Some(v) => *v, None => None }}").unwrap();
+        writeln!(g, "}}").unwrap();
+        writeln!(g, "/// [`{lower}_var`] as a table indexed by the value reference.").unwrap();
+        writeln!(g, "static {table}: [Option<&VarInfo>; {len}] = [").unwrap();
+        for vr in 0..len as u32 {
+            match of_type.iter().find(|&&(v, _)| v == vr) {
+                Some((_, i)) => writeln!(g, "    Some(&VARIABLES[{i}]),").unwrap(),
+                None => writeln!(g, "    None,").unwrap(),
+            }
+        }
+        writeln!(g, "];").unwrap();
+    } else {
+        // value references too sparse for a table
+        writeln!(g, "pub fn {lower}_var(vr: u32) -> Option<&'static VarInfo> {{").unwrap();
+        writeln!(g, "    match vr {{").unwrap();
+        for (vr, i) in &of_type {
+            writeln!(g, "        {vr} => Some(&VARIABLES[{i}]),").unwrap();
+        }
+        writeln!(g, "        _ => None,").unwrap();
+        writeln!(g, "    }}").unwrap();
+        writeln!(g, "}}").unwrap();
+    }
+}
+
+/// The index map of the inputs or outputs (`kind`): `N_INPUTS`, `INPUTS` (the variables in
+/// ModelVariables order: index i of the instance's input arrays), `INPUT_NAMES`,
+/// `Var::input()` and `input_of_vr()` (resolved by a `match` on the literal value references:
+/// the hot path of a master's stepping loop).
+fn generate_index_map(g: &mut String, d: &Description, idents: &[String], kind: &str, list: &str) {
+    let of_kind: Vec<(&Variable, &String)> = d.vars.iter().zip(idents).filter(|(v, _)| v.causality == kind).collect();
+    let n = format!("N_{list}");
+    writeln!(g, "/// Number of {kind}s.").unwrap();
+    writeln!(g, "pub const {n}: usize = {};", of_kind.len()).unwrap();
+    writeln!(g, "/// The {kind}s in ModelVariables order: {kind} i is `{list}[i]`.").unwrap();
+    let vars: Vec<String> = of_kind.iter().map(|(_, id)| format!("Var::{id}")).collect();
+    writeln!(g, "pub const {list}: [Var; {n}] = [{}];", vars.join(", ")).unwrap();
+    writeln!(g, "/// The names of [`{list}`].").unwrap();
+    let names: Vec<String> = of_kind.iter().map(|(v, _)| format!("{:?}", v.name)).collect();
+    writeln!(g, "pub const {}_NAMES: [&str; {n}] = [{}];", kind.to_uppercase(), names.join(", ")).unwrap();
+    writeln!(g, "impl Var {{").unwrap();
+    writeln!(g, "    /// The index of this variable in [`{list}`], if it is an {kind}.").unwrap();
+    writeln!(g, "    pub const fn {kind}(self) -> Option<usize> {{").unwrap();
+    writeln!(g, "        match self {{").unwrap();
+    for (i, (_, id)) in of_kind.iter().enumerate() {
+        writeln!(g, "            Var::{id} => Some({i}),").unwrap();
+    }
+    writeln!(g, "            _ => None,").unwrap();
+    writeln!(g, "        }}").unwrap();
+    writeln!(g, "    }}").unwrap();
+    writeln!(g, "}}").unwrap();
+    writeln!(g, "/// The index in [`{list}`] of the {kind} with value reference `vr`, if it is one.").unwrap();
+    writeln!(g, "#[inline(always)]").unwrap();
+    writeln!(g, "pub fn {kind}_of_vr(vr: u32) -> Option<usize> {{").unwrap();
+    writeln!(g, "    match vr {{").unwrap();
+    for (i, (v, _)) in of_kind.iter().enumerate() {
+        writeln!(g, "        {} => Some({i}),", v.vr).unwrap();
+    }
+    writeln!(g, "        _ => None,").unwrap();
+    writeln!(g, "    }}").unwrap();
+    writeln!(g, "}}").unwrap();
 }

@@ -11,7 +11,7 @@
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use super::instance::{self, free_snapshot, new_snapshot};
-use super::model::FmiError;
+use super::error::FmiError;
 use super::snapshot;
 use super::state::{Func, State};
 use super::types::*;

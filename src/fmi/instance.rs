@@ -15,7 +15,8 @@
 //! No global mutable state: everything an instance needs lives in its [`Instance`].
 
 use super::logger::Logger;
-use super::model::{FmiError, FmiResult, Model};
+use super::error::{FmiError, FmiResult};
+use super::model::Model;
 use super::snapshot::{self, Snapshot, SNAPSHOT_MAGIC};
 use super::state::{Func, State};
 use super::types::*;
@@ -53,7 +54,7 @@ macro_rules! ffi_fn {
         $(#[$doc])*
         #[no_mangle]
         pub unsafe extern "C" fn $name($c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
-            let body = |$i: &mut $crate::fmi::instance::Instance| -> $crate::fmi::model::FmiResult<fmi2Status> { $body };
+            let body = |$i: &mut $crate::fmi::instance::Instance| -> $crate::fmi::error::FmiResult<fmi2Status> { $body };
             // SAFETY: FMI 2.0's contract for every function on a component: `c` is NULL or a
             // live component of this FMU returned by fmi2Instantiate, used by one thread at a time.
             unsafe { $crate::fmi::instance::call($c, $crate::fmi::state::Func::$func, body) }
@@ -98,7 +99,7 @@ macro_rules! arg_mut {
     ($p:expr, $what:expr) => {
         // SAFETY: FMI 2.0: an output argument is NULL (rejected here) or points to a valid,
         // writable value for the duration of the call.
-        unsafe { $p.as_mut() }.ok_or_else(|| $crate::fmi::model::FmiError::arg(concat!($what, " is NULL")))
+        unsafe { $p.as_mut() }.ok_or_else(|| $crate::fmi::error::FmiError::arg(concat!($what, " is NULL")))
     };
 }
 

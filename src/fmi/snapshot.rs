@@ -4,7 +4,7 @@
 //! ```text
 //! offset size
 //!  0      8   magic  b"FRISOSTA"
-//!  8      4   format version (u32) = 1
+//!  8      4   format version (u32) = VERSION (2)
 //! 12      4   CRC32 of the GUID of the FMU that wrote it (u32)
 //! 16      8   payload length in bytes (u64)
 //! 24      4   CRC32 of the payload (u32)
