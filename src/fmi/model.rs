@@ -111,7 +111,7 @@ impl Default for Model {
 impl Model {
     /// The inputs' fields, borrowed together.
     #[inline(always)]
-    fn inputs(&mut self) -> Inputs<'_> {
+    fn input_fields(&mut self) -> Inputs<'_> {
         Inputs {
             x: &mut self.x,
             dx: &mut self.dx,
@@ -170,7 +170,7 @@ impl Model {
     /// fmi2SetRealInputDerivatives ([`Inputs::set_derivatives`]).
     #[inline]
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
-        self.inputs().set_derivatives(vrs, orders, values)
+        self.input_fields().set_derivatives(vrs, orders, values)
     }
 
     /// fmi2SetupExperiment.
@@ -190,10 +190,10 @@ impl Model {
         cosim::check_step(self.time, self.stop_time, t, h)?;
         self.check_horizon(h)?;
         let extrapolation = self.extrapolation;
-        let (dx, ddx) = self.inputs().step_derivatives(extrapolation, t, h);
+        let (dx, ddx) = self.input_fields().step_derivatives(extrapolation, t, h);
         let input = Input { x: self.x, dx, ddx };
         let (t_end, x_now) = self.advance(t, h, &input)?;
-        self.inputs().continue_after_step(t, h, input.x, input.dx, input.ddx, x_now);
+        self.input_fields().continue_after_step(t, h, input.x, input.dx, input.ddx, x_now);
         self.time = t_end;
         Ok(())
     }
