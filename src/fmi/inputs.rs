@@ -28,7 +28,11 @@ pub struct Inputs<'a> {
 /// The input slopes the master has set since the last step (`dx_fresh`).
 #[inline]
 pub fn fresh_slopes(dx: &PerInput<f64>, dx_fresh: &PerInput<bool>) -> [Option<f64>; N_INPUTS] {
-    std::array::from_fn(|i| dx_fresh[i].then_some(dx[i]))
+    let mut s = [None; N_INPUTS];
+    for i in 0..N_INPUTS {
+        s[i] = dx_fresh[i].then_some(dx[i]);
+    }
+    s
 }
 
 impl Inputs<'_> {
@@ -43,7 +47,7 @@ impl Inputs<'_> {
     /// with their value references) is set in one pass over the arrays; any other (order 2,
     /// or something to reject) goes through [`Inputs::set_derivatives_general`] from the
     /// unchanged state.
-    #[inline]
+    #[inline(always)]
     pub fn set_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> FmiResult<()> {
         let saved = (*self.dx, *self.ddx, *self.dx_fresh, *self.dx_set);
         for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(values) {
@@ -102,7 +106,7 @@ impl Inputs<'_> {
     ///
     /// An extrapolation that would not stay finite over the step `h` (an absurd step or
     /// jump of the samples) falls back to holding that input.
-    #[inline]
+    #[inline(always)]
     pub fn step_derivatives(&self, extrapolation: i32, t: f64, h: f64) -> (PerInput<f64>, PerInput<f64>) {
         let (mut d, mut dd) = (*self.dx, *self.ddx);
         if *self.dx_set == [true; N_INPUTS] {
@@ -128,7 +132,7 @@ impl Inputs<'_> {
 
     /// The slope and curvature at `t` of input `i`'s polynomial through its value now and
     /// the last one (`extrapolation` >= 1) or two (= 2) samples; (0, 0) without samples.
-    #[inline]
+    #[inline(always)]
     fn extrapolate(&self, i: usize, extrapolation: i32, t: f64) -> (f64, f64) {
         let x0 = self.x[i];
         let (mut d1, mut d2) = (0.0, 0.0);
@@ -155,7 +159,7 @@ impl Inputs<'_> {
     /// Taylor polynomial (the master's derivatives or the extrapolation's) until it is set
     /// again: `x_now` is its value at the end of the step (the model's own, so that the
     /// outputs read before the next fmi2SetReal are the model's without a re-solve).
-    #[inline]
+    #[inline(always)]
     pub fn continue_after_step(&mut self, t: f64, h: f64, x_t: PerInput<f64>, dx: PerInput<f64>, ddx: PerInput<f64>, x_now: PerInput<f64>) {
         *self.samples = [Some((t, x_t)), self.samples[0]];
         *self.x = x_now;
