@@ -12,13 +12,12 @@
 //! needs its place in the stepper's arrays (`Input`, `Outputs`).
 
 use super::access::{ModelVariables, MAX_OUTPUT_DERIVATIVE_ORDER};
-use super::cosim::time_tol;
+use super::cosim::{horizon_steps, time_tol};
 use super::error::{arg_error, round_up, FmiError, FmiResult};
 use super::model::Model;
 use super::state::State;
 use super::vars::{BaseType, Causality, Var, Variability, N_INPUTS, N_OUTPUTS, VARIABLES};
 use crate::error::Error;
-use crate::params::Params;
 use crate::stepper::{Input, Isolator, Memory, Outputs, Settings, MAX_HORIZON_STEPS};
 
 /// Where the value of a variable lives in a [`Model`].
@@ -103,22 +102,18 @@ variables! {
     InputExtrapolation => integer(extrapolation),
 }
 
-/// Sets every input and parameter of `m` to its start value of modelDescription.xml.
-pub(super) fn set_start_values(m: &mut Model) {
-    for info in VARIABLES {
-        match place(info.var) {
-            Place::Input => m.x[info.var.input().expect("an input")] = info.start_real(),
-            Place::Output => {}
-            Place::Real(_, set) => set(m, info.start_real()),
-            Place::Integer(_, set) => set(m, info.start_integer()),
+impl Model {
+    /// Sets every input and parameter to its start value of modelDescription.xml.
+    pub(super) fn set_start_values(&mut self) {
+        for info in VARIABLES {
+            match place(info.var) {
+                Place::Input => self.x[info.var.input().expect("an input")] = info.start_real(),
+                Place::Output => {}
+                Place::Real(_, set) => set(self, info.start_real()),
+                Place::Integer(_, set) => set(self, info.start_integer()),
+            }
         }
     }
-}
-
-/// Number of internal steps for a time span: enough for every communication step to add one
-/// partial internal step (up to one per max_step) plus a margin.
-pub fn horizon_steps(span: f64, max_step: f64) -> f64 {
-    2.0 * (span / max_step).ceil() + 1024.0
 }
 
 impl ModelVariables for Model {
@@ -400,5 +395,3 @@ impl Model {
     }
 }
 
-/// Zero parameters: [`set_start_values`] gives them their values.
-pub(super) const NO_PARAMS: Params = Params { m: 0.0, k1: 0.0, k2: 0.0, c1: 0.0, c2: 0.0, alpha1: 0.0, alpha2: 0.0 };

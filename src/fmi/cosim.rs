@@ -90,3 +90,9 @@ impl Times {
         Ok(())
     }
 }
+
+/// Number of internal steps for a time span: enough for every communication step to add one
+/// partial internal step (up to one per max_step) plus a margin.
+pub fn horizon_steps(span: f64, max_step: f64) -> f64 {
+    2.0 * (span / max_step).ceil() + 1024.0
+}

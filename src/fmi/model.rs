@@ -10,9 +10,8 @@
 
 pub use super::cosim::time_tol;
 pub use super::error::{FmiError, FmiResult};
-pub use super::bushing::horizon_steps;
+pub use super::cosim::horizon_steps;
 use super::access;
-use super::bushing::{set_start_values, NO_PARAMS};
 use super::cosim::{self, Times};
 use super::inputs::{self, fresh_slopes, Inputs};
 use super::state::State;
@@ -67,6 +66,9 @@ pub struct Model {
     pub isolator: Option<Isolator>,
 }
 
+/// Zero parameters: `Model::set_start_values` gives them their values.
+pub(super) const NO_PARAMS: Params = Params { m: 0.0, k1: 0.0, k2: 0.0, c1: 0.0, c2: 0.0, alpha1: 0.0, alpha2: 0.0 };
+
 impl Clone for Model {
     fn clone(&self) -> Self {
         Model { isolator: self.isolator.clone(), ..*self }
@@ -103,7 +105,7 @@ impl Default for Model {
             time: vars::DEFAULT_START_TIME.unwrap_or(0.0),
             isolator: None,
         };
-        set_start_values(&mut m);
+        m.set_start_values();
         m
     }
 }
