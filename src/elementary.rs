@@ -7,8 +7,9 @@
 //! Every transcendental function of the crate goes through this module instead, which calls
 //! the pure-Rust `libm` crate (a port of musl's libm): the same bits on every target, CPU
 //! and toolchain, so the linux64, win64, darwin64 and aarch64 binaries of the FMU give
-//! bit-identical outputs on the same calls. `sqrt`, `abs`, `floor`, `mul_add` and `powi` are
-//! exact (IEEE 754) or compiled without libm and stay the standard ones.
+//! bit-identical outputs on the same calls. `sqrt`, `abs`, `floor` and `mul_add` are exact
+//! (IEEE 754) and stay the standard ones; `powi` is here too ([`powi`]): LLVM lowers
+//! `f64::powi` to compiler-rt's `__powidf2` on most targets but to msvcrt's `pow` on Windows.
 //!
 //! The functions are generic over [`Elementary`] so that `exp(z)` reads the same for a real
 //! and a complex argument. A test in `tests/elementary.rs` holds this module to mpmath's
@@ -50,7 +51,7 @@ impl Elementary for f64 {
 
 /// `r e^{i theta}` (num-complex's `from_polar`, with this module's sine and cosine).
 #[inline]
-fn from_polar(r: f64, theta: f64) -> Complex64 {
+pub fn from_polar(r: f64, theta: f64) -> Complex64 {
     let (s, c) = libm::sincos(theta);
     Complex64::new(r * c, r * s)
 }
@@ -176,4 +177,28 @@ pub fn arg(z: Complex64) -> f64 {
 #[inline]
 pub fn to_polar(z: Complex64) -> (f64, f64) {
     (norm(z), arg(z))
+}
+
+/// `x^n` for an integer `n` by repeated squaring, the operations of compiler-rt's
+/// `__powidf2` in their order (what `f64::powi` is on Linux and macOS; on Windows LLVM calls
+/// msvcrt's `pow` instead, which differs in the last bits).
+#[inline]
+pub fn powi(x: f64, n: i32) -> f64 {
+    let recip = n < 0;
+    let (mut a, mut b, mut r) = (x, n, 1.0);
+    loop {
+        if b & 1 != 0 {
+            r *= a;
+        }
+        b /= 2;
+        if b == 0 {
+            break;
+        }
+        a *= a;
+    }
+    if recip {
+        1.0 / r
+    } else {
+        r
+    }
 }

@@ -38,7 +38,7 @@ impl RampResponse {
     pub fn power(p: &Params, k: i32) -> Option<Self> {
         let pole = p.root().ok()?;
         let l = pole.lambda;
-        let l2 = pole.dz * l.powi(k + 1);
+        let l2 = pole.dz * l.powi(k + 1); // elementary-ok: num-complex powi, repeated products
         let p1 = p.p(1, l);
         let p2 = p.p(2, l);
         // at a zero of Z: m l^2 + P2 = -P1, so K11's numerator P1 (m l^2 + P2) = -P1^2
@@ -62,7 +62,7 @@ impl RampResponse {
         let base = 1.0 / ((ms2 + p1 + p2) * s);
         let kb = [-p1 * (ms2 + p2) * base, p1 * p2 * base, -p2 * (ms2 + p1) * base, p1 * base, p2 * base];
         for (r, o) in rs.iter().zip(out.iter_mut()) {
-            let sk = 1.0 / s.powi(r.k);
+            let sk = 1.0 / s.powi(r.k); // elementary-ok: num-complex powi, repeated products
             let a = 1.0 / (s - r.lambda);
             let b = 1.0 / (s - r.lambda.conj());
             for j in 0..5 {

@@ -311,6 +311,7 @@ fn legendre_and_derivative(n: usize, x: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::elementary::powi;
     #[test]
     fn closed_forms() {
         // b = 1: e^z; b = 2: (e^z - 1)/z
@@ -333,7 +334,7 @@ mod tests {
     #[test]
     fn gauss_legendre_integrates_polynomials() {
         let (x, w) = gauss_legendre(12);
-        let s: f64 = x.iter().zip(&w).map(|(x, w)| w * x.powi(22)).sum();
+        let s: f64 = x.iter().zip(&w).map(|(x, w)| w * powi(*x, 22)).sum();
         eprintln!("Gauss-Legendre 12 points, x^22: {:.1e}", (s - 2.0 / 23.0).abs());
         assert!((s - 2.0 / 23.0).abs() < 1e-16); // measured 1.4e-17
     }

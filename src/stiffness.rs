@@ -6,7 +6,7 @@
 
 use crate::params::Params;
 use num_complex::Complex64;
-use crate::elementary::{powf, to_polar};
+use crate::elementary::{from_polar, powf, to_polar};
 
 /// `s^a` on the principal branch (cut on the negative real axis); `0^a = 0`.
 pub fn cpow(s: Complex64, a: f64) -> Complex64 {
@@ -14,7 +14,7 @@ pub fn cpow(s: Complex64, a: f64) -> Complex64 {
         return Complex64::new(0.0, 0.0);
     }
     let (r, th) = to_polar(s);
-    Complex64::from_polar(powf(r, a), a * th)
+    from_polar(powf(r, a), a * th)
 }
 
 /// The four transfer functions at one value of s.

@@ -7,7 +7,7 @@
 //! apart), and the module's functions agree with values computed by mpmath at 50 digits
 //! (`scripts/elementary_reference.py` prints them; correctly rounded, so within 1 ulp).
 
-use fractional_isolator::elementary::{atan2, cos, exp, exp_m1, hypot, ln, ln_1p, log10, norm, powf, sin, tan};
+use fractional_isolator::elementary::{atan2, cos, exp, exp_m1, hypot, ln, ln_1p, log10, norm, powf, powi, sin, tan};
 use num_complex::Complex64;
 use std::path::Path;
 
@@ -15,7 +15,7 @@ use std::path::Path;
 const SYSTEM_LIBM: &[&str] = &[
     "exp", "exp2", "exp_m1", "ln", "ln_1p", "log2", "log10", "powf", "powc", "sin", "cos", "tan", "sin_cos",
     "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "hypot", "cbrt", "norm", "arg",
-    "to_polar", "gamma", "ln_gamma",
+    "to_polar", "gamma", "ln_gamma", "powi", "from_polar",
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
@@ -42,6 +42,10 @@ fn no_source_file_calls_the_system_libm() {
         }
         let text = std::fs::read_to_string(f).unwrap();
         for (i, line) in text.lines().enumerate() {
+            // a line may say why a call is not the system's (`// elementary-ok: ...`)
+            if line.contains("// elementary-ok:") {
+                continue;
+            }
             let code = line.split("//").next().unwrap();
             for m in SYSTEM_LIBM {
                 let pat = format!(".{m}(");
@@ -84,4 +88,17 @@ fn elementary_functions_match_mpmath() {
     close("Re ln(-1+i)", l.re, 0.34657359027997264, 1.0);
     close("Im ln(-1+i)", l.im, 2.356194490192345, 1.0);
     close("|3+4i|", norm(Complex64::new(3.0, 4.0)), 5.0, 0.0);
+}
+
+#[test]
+fn powi_is_compiler_rt_s_repeated_squaring() {
+    // exact cases, and a case whose rounding shows the order of the products
+    assert_eq!(powi(2.0, 10), 1024.0);
+    assert_eq!(powi(2.0, -3), 0.125);
+    assert_eq!(powi(-3.0, 3), -27.0);
+    assert_eq!(powi(1.1, 0), 1.0);
+    // __powidf2(1.1, 5): r = 1.1; a = 1.21; a = 1.4641; r = 1.1 * 1.4641 (in doubles)
+    let (a1, a2, a4) = (1.1_f64, 1.1_f64 * 1.1, (1.1_f64 * 1.1) * (1.1 * 1.1));
+    let _ = a2;
+    assert_eq!(powi(1.1, 5).to_bits(), (a1 * a4).to_bits());
 }

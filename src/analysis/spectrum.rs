@@ -10,7 +10,7 @@ use crate::params::Params;
 use crate::poles::Pole;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
-use crate::elementary::{arg, exp, ln, norm};
+use crate::elementary::{arg, exp, ln, norm, powi};
 
 /// `n` log-spaced frequencies from `lo` to `hi` (inclusive). Errors unless
 /// `0 < lo <= hi` finite and `n >= 1` (`n = 1` requires `lo = hi`).
@@ -92,7 +92,7 @@ pub fn spectrum_at(p: &Params, f: f64) -> Result<SpectrumRow, AnalysisError> {
     let ls = ln(s);
     let p1 = p.k1 + p.c1 * exp(ls * p.alpha1);
     let p2 = p.k2 + p.c2 * exp(ls * p.alpha2);
-    let ms2 = Complex64::new(-p.m * (2.0 * std::f64::consts::PI * f).powi(2), 0.0);
+    let ms2 = Complex64::new(-p.m * powi(2.0 * std::f64::consts::PI * f, 2), 0.0);
     let lz = ln(ms2 + p1 + p2);
     let (l1, l2) = (ln(p1), ln(p2));
     let lk = |l: Complex64| -> (f64, f64) { (exp(l.re - ln(k0)), l.im.to_degrees()) };

@@ -179,9 +179,16 @@ pub fn directional_derivative<M: ModelVariables>(m: &M, unknown: &[u32], known: 
         return Err(FmiError::arg(format!("dvKnown = {v} is not usable: allowed finite values")));
     }
     let j = m.feedthrough();
+    let value = |r: usize| -> f64 { cols.iter().zip(dv_known).map(|(c, &d)| j[r][c.var.input().expect("checked above")] * d).sum() };
+    // every value finite before any is written (finite seeds can overflow: 1e308 N/m per m)
+    if let Some(i) = rows.iter().find(|i| !value(i.var.output().expect("checked above")).is_finite()) {
+        return Err(FmiError::arg(format!(
+            "the directional derivative of {} is not finite for dvKnown = {dv_known:?} (the seeds times the feedthrough overflow): allowed seeds whose products stay below the largest double",
+            i.name
+        )));
+    }
     for (out, r) in dv_unknown.iter_mut().zip(rows.iter()) {
-        let r = r.var.output().expect("checked above");
-        *out = cols.iter().zip(dv_known).map(|(c, &d)| j[r][c.var.input().expect("checked above")] * d).sum();
+        *out = value(r.var.output().expect("checked above"));
     }
     Ok(())
 }

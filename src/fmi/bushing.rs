@@ -18,7 +18,7 @@ use super::model::Model;
 use super::state::State;
 use super::vars::{BaseType, Causality, Var, Variability, N_INPUTS, N_OUTPUTS, VARIABLES};
 use crate::error::Error;
-use crate::stepper::{Input, Isolator, Memory, Outputs, Settings, MAX_HORIZON_STEPS};
+use crate::stepper::{Input, Isolator, Memory, Outputs, Settings, MAX_HORIZON_STEPS, MAX_STEPS_PER_CALL};
 
 /// Where the value of a variable lives in a [`Model`].
 #[derive(Clone, Copy)]
@@ -300,6 +300,33 @@ impl Model {
         Ok(())
     }
 
+    /// What fmi2ExitInitializationMode warns about (with the numbers): a run whose length
+    /// needs more internal steps than one fmi2DoStep may take (MAX_STEPS_PER_CALL: a longer
+    /// communication step is refused), and a default design horizon (no stop time, no
+    /// parameter horizon) shorter than a second of run.
+    pub fn initialization_warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let Some(iso) = &self.isolator else { return out };
+        let h = iso.grid_step();
+        let span = if self.horizon > 0.0 { Some(self.horizon) } else { self.stop_time.map(|t| t - self.start_time) };
+        let per_call = MAX_STEPS_PER_CALL as f64 * h;
+        if let Some(span) = span.filter(|s| *s > per_call) {
+            out.push(format!(
+                "the run of {span:e} s takes {:e} internal steps of {h:e} s: one fmi2DoStep takes at most {MAX_STEPS_PER_CALL:e} (about 1 s of work), so communication steps longer than {per_call:e} s are refused",
+                (span / h).ceil()
+            ));
+        }
+        let covered = iso.settings().horizon_steps * self.max_step;
+        if span.is_none() && covered < 1.0 {
+            out.push(format!(
+                "without a stop time or parameter horizon the design horizon is {:e} steps of max_step = {:e} s: runs of at most {covered:e} s; give fmi2SetupExperiment a stop time or set parameter horizon",
+                iso.settings().horizon_steps,
+                self.max_step
+            ));
+        }
+        out
+    }
+
     /// A step of `h` from the current time must not pass the design horizon set by parameter horizon.
     #[inline(always)]
     pub(super) fn check_horizon(&self, h: f64) -> FmiResult<()> {
@@ -342,10 +369,22 @@ impl Model {
     fn step_error(&self, e: Error, t: f64, h: f64, design_steps: f64) -> FmiError {
         match e {
             // without horizon and stop time the stepper's default design horizon applies
-            Error::Step { ref reason, .. } if reason.contains("design horizon") && self.horizon == 0.0 && self.stop_time.is_none() => FmiError::arg(format!(
-                "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): set parameter horizon to the length of the run in s (e.g. horizon = {:.3e} s or more) or give fmi2SetupExperiment a stop time",
-                round_up(2.0 * (t + h - self.start_time))
-            )),
+            Error::Step { ref reason, .. } if reason.contains("design horizon") && self.horizon == 0.0 && self.stop_time.is_none() => {
+                let horizon = round_up(2.0 * (t + h - self.start_time));
+                // advice that is itself accepted: a horizon within MAX_HORIZON_STEPS at this max_step
+                let advice = if horizon_steps(horizon, self.max_step) <= MAX_HORIZON_STEPS {
+                    format!("set parameter horizon to the length of the run in s (e.g. horizon = {horizon:.3e} s or more) or give fmi2SetupExperiment a stop time")
+                } else {
+                    format!(
+                        "a run of {horizon:.3e} s at max_step = {:e} s needs more than {MAX_HORIZON_STEPS:e} internal steps: raise parameter max_step to >= {:.3e} s and set parameter horizon = {horizon:.3e} s (or give a stop time)",
+                        self.max_step,
+                        round_up(2.0 * horizon / (MAX_HORIZON_STEPS - 1024.0))
+                    )
+                };
+                FmiError::arg(format!(
+                    "fmi2DoStep(t = {t:e}, h = {h:e}): the run would pass the design horizon of the compressed memory ({design_steps:e} internal steps, the default when neither parameter horizon nor a stop time is given): {advice}"
+                ))
+            }
             Error::Step { .. } | Error::Input { .. } => FmiError::arg(format!("fmi2DoStep(t = {t:e}, h = {h:e}): {e}")),
             e => FmiError::internal(format!("the solver failed: {e}")),
         }

@@ -45,6 +45,13 @@ pub fn check_step(time: f64, stop_time: Option<f64>, t: f64, h: f64) -> FmiResul
             "communicationStepSize = {h:e} is not usable: allowed a finite step > 0"
         )));
     }
+    if time + h == time {
+        // a positive step that the time's resolution cannot represent
+        return Err(arg_error(|| format!(
+            "communicationStepSize = {h:e} s is below the resolution of the time t = {time:e} s (t + h rounds to t): allowed steps of at least {:e} s at this time",
+            (time.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)
+        )));
+    }
     if let Some(stop) = stop_time {
         if time + h > stop + time_tol(stop) {
             return Err(arg_error(|| format!(

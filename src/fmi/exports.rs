@@ -90,6 +90,9 @@ ffi_fn! {
         i.model.exit_initialization()?;
         i.model.state = State::StepComplete;
         i.logger.event(&format!("fmi2ExitInitializationMode: at rest in static equilibrium at t = {:e}", i.model.time));
+        for w in i.model.initialization_warnings() {
+            i.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &w);
+        }
         if let Some(iso) = &i.model.isolator {
             if iso.substeps() > 1 {
                 // not an error: every valid parameter set runs, but the cost per max_step grows

@@ -8,6 +8,7 @@ use super::kink_tables::{KinkKind, KinkTables, StateDelta, TablesKey, KINK_TABLE
 use super::memory::{memory_delta, memory_fits};
 use super::settings::{Memory, Settings};
 use super::state::{bad_state, IsolatorState};
+use crate::elementary::powi;
 use crate::error::Error;
 use crate::params::Params;
 use crate::ramp_response::RampResponse;
@@ -60,7 +61,7 @@ fn measure(p: &Params, s: &Settings) -> Option<KinkTables> {
     let probe0 = Isolator::with_kink_tables(p, s, 0.0, 0.0, 0.0, None).ok()?;
     let h = probe0.grid_step();
     // the probes' jump of part p: its part of the input equals the ramp's near level 2
-    let amp = |part: usize| h.powi(-(part as i32));
+    let amp = |part: usize| powi(h, -(part as i32));
     // exact[part][m - 1][sleeve], all parts on one Talbot contour per time
     let mut exact: Vec<Vec<[Outputs; 2]>> = (0..PARTS).map(|_| Vec::with_capacity(KINK_TABLE_LEN)).collect();
     for m in 1..=KINK_TABLE_LEN {
@@ -75,8 +76,8 @@ fn measure(p: &Params, s: &Settings) -> Option<KinkTables> {
         let mut iso = probe0.clone();
         let tau = |n: usize| if n > k { (n - k) as f64 * h } else { 0.0 };
         let fact = |q: usize| (1..=q).product::<usize>() as f64;
-        let x = |n: usize| tau(n) + c * tau(n).powi(part as i32 + 1) / fact(part + 1);
-        let dx = |n: usize| if n >= k { 1.0 + c * tau(n).powi(part as i32) / fact(part) } else { 0.0 };
+        let x = |n: usize| tau(n) + c * powi(tau(n), part as i32 + 1) / fact(part + 1);
+        let dx = |n: usize| if n >= k { 1.0 + c * powi(tau(n), part as i32) / fact(part) } else { 0.0 };
         let e = |i: usize| if i == j { 1.0 } else { 0.0 };
         let mut out = Vec::with_capacity(KINK_TABLE_LEN);
         for n in 0..k + KINK_TABLE_LEN {

@@ -4,6 +4,7 @@
 //! `T + e s^q + g H (s^{q+1} - s^q)`, its equation in the doc comment), applied by
 //! `pending_with` and `apply_interval`.
 
+use crate::elementary::powi;
 use super::grid::snap_tolerance;
 use super::kernel::RECENT;
 pub(super) use super::kernel::MAX_CORRECTED_LEVELS;
@@ -218,10 +219,10 @@ impl IntervalResponse {
                 let s = if key.2.is_none() { (j + 1) as f64 / m_lv as f64 } else { (eq.grid.time(level) - t_a) / hc };
                 let mut dx = [0.0; 2];
                 if c < 2 {
-                    dx[c] = s.powi(q);
+                    dx[c] = powi(s, q);
                 } else {
                     // zero value at both ends, end slope 1
-                    dx[c - 2] = hc * (s.powi(q + 1) - s.powi(q));
+                    dx[c - 2] = hc * (powi(s, q + 1) - powi(s, q));
                 }
                 let ctx = self.context(eq, n_start, j, c);
                 let d = eq.solve_level(level, dx, &ctx);

@@ -512,6 +512,7 @@ pub fn full_sum(w: &[f64], v: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::elementary::powi;
 
     /// Values of every magnitude and sign, so that a different order of the adds would show
     /// in the last bits.
@@ -521,7 +522,7 @@ mod tests {
             .map(|_| {
                 s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let u = (s >> 11) as f64 / (1u64 << 53) as f64;
-                (u - 0.5) * 10f64.powi(((s >> 3) % 9) as i32 - 4)
+                (u - 0.5) * powi(10f64, ((s >> 3) % 9) as i32 - 4)
             })
             .collect()
     }

@@ -2,6 +2,7 @@
 //! all lines, choosing the end point.
 
 use super::super::AnalysisError;
+use crate::elementary::powi;
 use super::measurement::{decimate, Measurement};
 use super::objective::{to_theta, NoiseModel, Problem};
 use crate::params::Params;
@@ -93,10 +94,10 @@ pub(super) fn converge(data: &Measurement, c: &Candidate, noise: NoiseModel) -> 
 pub(super) fn choose(data: &Measurement, mut finals: Vec<Candidate>) -> Result<Candidate, AnalysisError> {
     let nres = (2 * data.f_hz.len() * data.columns.len()) as f64;
     let imin = (0..finals.len()).min_by(|&a, &b| finals[a].rms.total_cmp(&finals[b].rms)).ok_or_else(|| AnalysisError::Numerical("no start point led to a finite fit".into()))?;
-    let ssr_min = finals[imin].rms.powi(2) * nres;
+    let ssr_min = powi(finals[imin].rms, 2) * nres;
     let var = ssr_min / (nres - 7.0).max(1.0);
     let pick = (0..finals.len())
-        .filter(|&i| finals[i].primary && finals[i].rms.powi(2) * nres <= ssr_min + FIT_EQUIVALENT_CHI2 * var)
+        .filter(|&i| finals[i].primary && powi(finals[i].rms, 2) * nres <= ssr_min + FIT_EQUIVALENT_CHI2 * var)
         .min_by(|&a, &b| finals[a].rms.total_cmp(&finals[b].rms))
         .unwrap_or(imin);
     Ok(finals.swap_remove(pick))
