@@ -1,72 +1,42 @@
-/* Issue 5, point 7: a C importer that loads the FMU binary with dlopen() and runs a full
- * FMI 2.0 co-simulation lifecycle, for valgrind / AddressSanitizer
- * (run by tests/reliability_c_sanitizer.rs).
+/* Issue 5, point 7 and issue 23: a C importer that loads the FMU binary (dlopen() on POSIX,
+ * LoadLibrary() on Windows) and runs a full FMI 2.0 co-simulation lifecycle, for valgrind /
+ * AddressSanitizer (tests/reliability_c_sanitizer.rs) and for the other platforms' binaries:
+ * cross-compiled with mingw it drives the win64 DLL under Wine, cross-compiled for aarch64 the
+ * aarch64 .so under qemu-user (tests/python/test_platforms.py).
  *
- *   lifecycle <path/to/FractionalIsolator.so> <GUID>
+ *   lifecycle <path/to/FractionalIsolator.{so,dll,dylib}> <GUID> [dump]
  *
- * Resolves all 34 FMI 2.0 co-simulation functions with dlsym; two instances; setup,
- * parameters, initialization, 1000 fmi2DoStep with inputs and input derivatives, outputs;
- * get / set / serialize / deserialize / free FMU states (a restored state must reproduce the
- * run bit for bit, also in the second instance); a few bad calls that must give fmi2Error with
- * a logged message; reset and a rerun bit-identical to the first run; terminate; free;
- * dlclose. Exits non-zero on any unexpected status or result. */
-#define _GNU_SOURCE
+ * Resolves all 34 FMI 2.0 co-simulation functions; two instances; setup, parameters,
+ * initialization, 1000 fmi2DoStep with inputs and input derivatives, outputs; get / set /
+ * serialize / deserialize / free FMU states (a restored state must reproduce the run bit for
+ * bit, also in the second instance); a few bad calls that must give fmi2Error with a logged
+ * message; reset and a rerun bit-identical to the first run; terminate; free; unload. Exits
+ * non-zero on any unexpected status or result.
+ *
+ * With "dump" it also prints the bits of every output of the first run, of the output
+ * derivatives and directional derivatives at its end and a hash of the serialized FMU state
+ * ("bits ..." lines): the same call sequence on another platform must print the same lines.
+ * The inputs are computed from literal constants with + - * only (no libm: exp and sin come
+ * from recurrences), so they are the same bits on every platform as long as the compiler does
+ * not contract a*b+c into an FMA: compile with -ffp-contract=off. */
+#if defined _WIN32
+#define __USE_MINGW_ANSI_STDIO 1 /* C99 printf (%zu, PRIx64) with mingw's msvcrt */
+#include <windows.h>
+#else
 #include <dlfcn.h>
+#endif
+#include <inttypes.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* fmi2TypesPlatform.h / fmi2FunctionTypes.h (the subset used here) */
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef double fmi2Real;
-typedef int fmi2Integer;
-typedef int fmi2Boolean;
-typedef char fmi2Char;
-typedef const fmi2Char *fmi2String;
-typedef char fmi2Byte;
-#define fmi2True 1
-#define fmi2False 0
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
-typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
-typedef void (*fmi2CallbackFreeMemory)(void *);
-typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
-typedef struct {
-    fmi2CallbackLogger logger;
-    fmi2CallbackAllocateMemory allocateMemory;
-    fmi2CallbackFreeMemory freeMemory;
-    fmi2StepFinished stepFinished;
-    fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
-
-typedef const char *(*fGetTypesPlatform)(void);
-typedef const char *(*fGetVersion)(void);
-typedef fmi2Status (*fSetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
-typedef fmi2Component (*fInstantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef void (*fFreeInstance)(fmi2Component);
-typedef fmi2Status (*fSetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
-typedef fmi2Status (*fComponent)(fmi2Component);
-typedef fmi2Status (*fGetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*fGetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
-typedef fmi2Status (*fSetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
-typedef fmi2Status (*fSetInteger)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
-typedef fmi2Status (*fGetFMUstate)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*fSetFMUstate)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*fFreeFMUstate)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*fSerializedFMUstateSize)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*fSerializeFMUstate)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
-typedef fmi2Status (*fDeSerializeFMUstate)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
-typedef fmi2Status (*fSetRealInputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[], const fmi2Real[]);
-typedef fmi2Status (*fDoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-typedef fmi2Status (*fGetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
-typedef fmi2Status (*fGetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
+/* the standard's own types (vendor/reference-fmus/include; fmi2FunctionTypes.h includes
+ * fmi2TypesPlatform.h). fmi2Functions.h is the FMU's side (it declares the exports) and is not
+ * needed by an importer that resolves the functions at run time. */
+#include "fmi2FunctionTypes.h"
 
 static const char *ALL34[] = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
@@ -78,17 +48,38 @@ static const char *ALL34[] = {
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
 };
 
+#if defined _WIN32
+static HMODULE lib;
+static void *load(const char *path) { return (void *)(lib = LoadLibraryA(path)); }
+static void *lookup(const char *name) { return (void *)GetProcAddress(lib, name); }
+static const char *load_error(void) {
+    static char buf[64];
+    snprintf(buf, sizeof buf, "Windows error %lu", (unsigned long)GetLastError());
+    return buf;
+}
+static int unload(void) { return FreeLibrary(lib) ? 0 : -1; }
+#else
 static void *lib;
+static void *load(const char *path) { return lib = dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *lookup(const char *name) { return dlsym(lib, name); }
+static const char *load_error(void) { return dlerror(); }
+static int unload(void) { return dlclose(lib); }
+#endif
 static int errors_logged;
 static int failures;
 
-static void *sym(const char *name) {
-    void *p = dlsym(lib, name);
+/* a function pointer from the library (exit 2 if missing). Casting the object pointer of
+ * dlsym / the FARPROC of GetProcAddress to a function pointer is what both APIs intend. */
+typedef void (*fn)(void);
+static fn sym(const char *name) {
+    void *p = lookup(name);
     if (!p) {
-        fprintf(stderr, "lifecycle: missing symbol %s: %s\n", name, dlerror());
+        fprintf(stderr, "lifecycle: missing symbol %s: %s\n", name, load_error());
         exit(2);
     }
-    return p;
+    fn f;
+    memcpy(&f, &p, sizeof f);
+    return f;
 }
 
 /* A logger as FMI 2.0 declares it: the message is a printf format (the FMU escapes '%'). */
@@ -121,20 +112,37 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 
 enum { X1 = 1, X2 = 2, F1 = 3, F2 = 4, Y = 5, M = 10, K1 = 11, K2 = 12, C1 = 13, C2 = 14, A1 = 15, A2 = 16, MAXSTEP = 20, MEMORY = 30 };
 
-static fSetReal setReal;
-static fSetRealInputDerivatives setDer;
-static fDoStep doStep;
-static fGetReal getReal;
+/* a resolved function as the standard's pointer type: SYM(SetReal) is a fmi2SetRealTYPE * */
+#define SYM(name) ((fmi2##name##TYPE *)sym("fmi2" #name))
+
+static fmi2SetRealTYPE *setReal;
+static fmi2SetRealInputDerivativesTYPE *setDer;
+static fmi2DoStepTYPE *doStep;
+static fmi2GetRealTYPE *getReal;
 
 #define NSTEPS 1000
 static const double H = 1e-5;
 
-static void input(double t, double *x, double *dx) {
-    const double a = 1e-3, tc = 2e-3;
-    x[0] = a * (1.0 - exp(-t / tc));
-    dx[0] = a / tc * exp(-t / tc);
-    x[1] = 1e-4 * sin(2 * M_PI * 300 * t);
-    dx[1] = 1e-4 * 2 * M_PI * 300 * cos(2 * M_PI * 300 * t);
+/* The inputs at t_k = k H, without libm: x1 = a (1 - e^(-t/tc)) (a = 1 mm, tc = 2 ms) and
+ * x2 = 1e-4 sin(2 pi 300 t) with their derivatives, e^(-t_k/tc) = q^k and the sine by the
+ * rotation through w = 2 pi 300 H per step; q, cos w, sin w as exact hexadecimal literals
+ * (Python: math.exp(-1e-5/2e-3).hex(), math.cos(w).hex(), math.sin(w).hex()). Only + - *
+ * on the same literals in the same order: the same bits on every IEEE platform. */
+static double xin[NSTEPS][2], dxin[NSTEPS][2];
+static void make_inputs(void) {
+    const double a = 1e-3, a_over_tc = 0.5, q = 0x1.fd7246927d28bp-1;
+    const double cw = 0x1.ffe8b722921b0p-1, sw = 0x1.34d0160a21ae1p-6, w_over_h = 1884.9555921538758;
+    double e = 1.0, s = 0.0, c = 1.0;
+    for (int k = 0; k < NSTEPS; k++) {
+        xin[k][0] = a * (1.0 - e);
+        dxin[k][0] = a_over_tc * e;
+        xin[k][1] = 1e-4 * s;
+        dxin[k][1] = (1e-4 * w_over_h) * c;
+        e = e * q;
+        const double s1 = s * cw + c * sw, c1 = c * cw - s * sw;
+        s = s1;
+        c = c1;
+    }
 }
 
 /* steps k0 .. k1-1, outputs into out[k][3] */
@@ -142,10 +150,9 @@ static void steps(fmi2Component c, int k0, int k1, double (*out)[3]) {
     const fmi2ValueReference in[2] = {X1, X2}, outs[3] = {F1, F2, Y};
     const fmi2Integer order[2] = {1, 1};
     for (int k = k0; k < k1; k++) {
-        double t = k * H, x[2], dx[2];
-        input(t, x, dx);
-        CHECK(setReal(c, in, 2, x), fmi2OK);
-        CHECK(setDer(c, in, 2, order, dx), fmi2OK);
+        double t = k * H;
+        CHECK(setReal(c, in, 2, xin[k]), fmi2OK);
+        CHECK(setDer(c, in, 2, order, dxin[k]), fmi2OK);
         CHECK(doStep(c, t, H, fmi2True), fmi2OK);
         CHECK(getReal(c, outs, 3, out[k]), fmi2OK);
         if (!(isfinite(out[k][0]) && isfinite(out[k][1]) && isfinite(out[k][2]))) {
@@ -157,45 +164,64 @@ static void steps(fmi2Component c, int k0, int k1, double (*out)[3]) {
 
 static double run1[NSTEPS][3], run2[NSTEPS][3], run3[NSTEPS][3];
 
+/* the bits of n doubles as one "bits" line (hexadecimal IEEE 754, no rounding by printf) */
+static void print_bits(const char *what, int k, const double *v, int n) {
+    printf("bits %s %d", what, k);
+    for (int i = 0; i < n; i++) {
+        uint64_t u;
+        memcpy(&u, &v[i], sizeof u);
+        printf(" %016" PRIx64, u);
+    }
+    printf("\n");
+}
+
+/* FNV-1a, 64 bit */
+static uint64_t fnv1a(const fmi2Byte *p, size_t n) {
+    uint64_t h = 0xcbf29ce484222325u;
+    for (size_t i = 0; i < n; i++) h = (h ^ (unsigned char)p[i]) * 0x100000001b3u;
+    return h;
+}
+
 int main(int argc, char **argv) {
     if (argc < 3) {
-        fprintf(stderr, "usage: %s <FractionalIsolator.so> <GUID>\n", argv[0]);
+        fprintf(stderr, "usage: %s <FractionalIsolator.so|.dll|.dylib> <GUID> [dump]\n", argv[0]);
         return 2;
     }
     const char *guid = argv[2];
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "lifecycle: dlopen %s: %s\n", argv[1], dlerror());
+    const int dump = argc > 3 && strcmp(argv[3], "dump") == 0;
+    if (!load(argv[1])) {
+        fprintf(stderr, "lifecycle: cannot load %s: %s\n", argv[1], load_error());
         return 2;
     }
+    make_inputs();
     for (size_t i = 0; i < sizeof ALL34 / sizeof ALL34[0]; i++) sym(ALL34[i]);
     printf("lifecycle: %s loaded, all 34 FMI 2.0 co-simulation functions resolved\n", argv[1]);
 
-    fGetTypesPlatform getTypesPlatform = (fGetTypesPlatform)sym("fmi2GetTypesPlatform");
-    fGetVersion getVersion = (fGetVersion)sym("fmi2GetVersion");
-    fSetDebugLogging setDebugLogging = (fSetDebugLogging)sym("fmi2SetDebugLogging");
-    fInstantiate instantiate = (fInstantiate)sym("fmi2Instantiate");
-    fFreeInstance freeInstance = (fFreeInstance)sym("fmi2FreeInstance");
-    fSetupExperiment setupExperiment = (fSetupExperiment)sym("fmi2SetupExperiment");
-    fComponent enterInit = (fComponent)sym("fmi2EnterInitializationMode");
-    fComponent exitInit = (fComponent)sym("fmi2ExitInitializationMode");
-    fComponent terminate = (fComponent)sym("fmi2Terminate");
-    fComponent reset = (fComponent)sym("fmi2Reset");
-    fComponent cancelStep = (fComponent)sym("fmi2CancelStep");
-    fGetInteger getInteger = (fGetInteger)sym("fmi2GetInteger");
-    fSetInteger setInteger = (fSetInteger)sym("fmi2SetInteger");
-    fGetFMUstate getFMUstate = (fGetFMUstate)sym("fmi2GetFMUstate");
-    fSetFMUstate setFMUstate = (fSetFMUstate)sym("fmi2SetFMUstate");
-    fFreeFMUstate freeFMUstate = (fFreeFMUstate)sym("fmi2FreeFMUstate");
-    fSerializedFMUstateSize serializedSize = (fSerializedFMUstateSize)sym("fmi2SerializedFMUstateSize");
-    fSerializeFMUstate serialize = (fSerializeFMUstate)sym("fmi2SerializeFMUstate");
-    fDeSerializeFMUstate deserialize = (fDeSerializeFMUstate)sym("fmi2DeSerializeFMUstate");
-    fGetRealStatus getRealStatus = (fGetRealStatus)sym("fmi2GetRealStatus");
-    fGetBooleanStatus getBooleanStatus = (fGetBooleanStatus)sym("fmi2GetBooleanStatus");
-    setReal = (fSetReal)sym("fmi2SetReal");
-    setDer = (fSetRealInputDerivatives)sym("fmi2SetRealInputDerivatives");
-    doStep = (fDoStep)sym("fmi2DoStep");
-    getReal = (fGetReal)sym("fmi2GetReal");
+    fmi2GetTypesPlatformTYPE *getTypesPlatform = SYM(GetTypesPlatform);
+    fmi2GetVersionTYPE *getVersion = SYM(GetVersion);
+    fmi2SetDebugLoggingTYPE *setDebugLogging = SYM(SetDebugLogging);
+    fmi2InstantiateTYPE *instantiate = SYM(Instantiate);
+    fmi2FreeInstanceTYPE *freeInstance = SYM(FreeInstance);
+    fmi2SetupExperimentTYPE *setupExperiment = SYM(SetupExperiment);
+    fmi2EnterInitializationModeTYPE *enterInit = SYM(EnterInitializationMode);
+    fmi2ExitInitializationModeTYPE *exitInit = SYM(ExitInitializationMode);
+    fmi2TerminateTYPE *terminate = SYM(Terminate);
+    fmi2ResetTYPE *reset = SYM(Reset);
+    fmi2CancelStepTYPE *cancelStep = SYM(CancelStep);
+    fmi2GetIntegerTYPE *getInteger = SYM(GetInteger);
+    fmi2SetIntegerTYPE *setInteger = SYM(SetInteger);
+    fmi2GetFMUstateTYPE *getFMUstate = SYM(GetFMUstate);
+    fmi2SetFMUstateTYPE *setFMUstate = SYM(SetFMUstate);
+    fmi2FreeFMUstateTYPE *freeFMUstate = SYM(FreeFMUstate);
+    fmi2SerializedFMUstateSizeTYPE *serializedSize = SYM(SerializedFMUstateSize);
+    fmi2SerializeFMUstateTYPE *serialize = SYM(SerializeFMUstate);
+    fmi2DeSerializeFMUstateTYPE *deserialize = SYM(DeSerializeFMUstate);
+    fmi2GetRealStatusTYPE *getRealStatus = SYM(GetRealStatus);
+    fmi2GetBooleanStatusTYPE *getBooleanStatus = SYM(GetBooleanStatus);
+    setReal = SYM(SetReal);
+    setDer = SYM(SetRealInputDerivatives);
+    doStep = SYM(DoStep);
+    getReal = SYM(GetReal);
 
     EXPECT(strcmp(getTypesPlatform(), "default") == 0);
     EXPECT(strcmp(getVersion(), "2.0") == 0);
@@ -269,6 +295,23 @@ int main(int argc, char **argv) {
     CHECK(serialize(a, s, bytes, n), fmi2OK);
     CHECK(serialize(a, s, bytes, n - 1), fmi2Error); /* buffer too small */
     steps(a, 400, NSTEPS, run1);
+    if (dump) {
+        fmi2GetRealOutputDerivativesTYPE *getOutDer = SYM(GetRealOutputDerivatives);
+        fmi2GetDirectionalDerivativeTYPE *getDirDer = SYM(GetDirectionalDerivative);
+        const fmi2ValueReference outs[3] = {F1, F2, Y}, x1only = X1, x2only = X2;
+        const fmi2Integer ord1[3] = {1, 1, 1}, ord2[3] = {2, 2, 2};
+        const double seed = 1.0;
+        double d[3], j[6];
+        for (int k = 0; k < NSTEPS; k++) print_bits("out", k, run1[k], 3);
+        CHECK(getOutDer(a, outs, 3, ord1, d), fmi2OK);
+        print_bits("dout1", NSTEPS, d, 3);
+        CHECK(getOutDer(a, outs, 3, ord2, d), fmi2OK);
+        print_bits("dout2", NSTEPS, d, 3);
+        CHECK(getDirDer(a, outs, 3, &x1only, 1, &seed, j), fmi2OK);
+        CHECK(getDirDer(a, outs, 3, &x2only, 1, &seed, j + 3), fmi2OK);
+        print_bits("jacobian", NSTEPS, j, 6);
+        printf("bits state400 %zu %016" PRIx64 "\n", n, fnv1a(bytes, n));
+    }
     CHECK(deserialize(a, bytes, n, &s2), fmi2OK);
     CHECK(deserialize(a, bytes, n / 2, &s3), fmi2Error); /* truncated */
     EXPECT(s3 == NULL);
@@ -319,8 +362,8 @@ int main(int argc, char **argv) {
     freeInstance(b);
     freeInstance(NULL);
 
-    if (dlclose(lib) != 0) {
-        fprintf(stderr, "lifecycle: dlclose: %s\n", dlerror());
+    if (unload() != 0) {
+        fprintf(stderr, "lifecycle: unloading the library: %s\n", load_error());
         return 1;
     }
     if (failures) {
