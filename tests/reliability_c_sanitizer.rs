@@ -52,8 +52,11 @@ fn require(tool: &str, package: &str) {
 
 fn compile(out: &Path, extra: &[&str]) -> Result<(), String> {
     let src = manifest().join("tests/c/lifecycle.c");
+    let include = manifest().join("vendor/reference-fmus/include"); // the standard's fmi2 headers
     let o = Command::new("gcc")
-        .args(["-g", "-O1", "-Wall", "-Wextra", "-Werror", "-std=c11"])
+        .args(["-g", "-O1", "-Wall", "-Wextra", "-Werror", "-std=c11", "-ffp-contract=off"])
+        .arg("-I")
+        .arg(&include)
         .args(extra)
         .arg("-o")
         .arg(out)

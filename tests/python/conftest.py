@@ -26,3 +26,14 @@ def unzipped(fmu_path, tmp_path_factory):
     from fmpy import extract
 
     return extract(fmu_path, str(tmp_path_factory.mktemp("fmu")))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The platform runs' evidence (tests/python/test_platforms.py: which binary ran where and
+    whether its output bits equal linux64's), printed even under -q so that CI's log shows it."""
+    mod = sys.modules.get("test_platforms")
+    lines = getattr(mod, "REPORT", None)
+    if lines:
+        terminalreporter.section("platforms (issue 23)")
+        for line in lines:
+            terminalreporter.write_line(line)

@@ -1,7 +1,8 @@
-"""The FMU archive as shipped: built here by scripts/build-fmu (a failed build fails the
-test; nothing is skipped), then checked for size, stripped binary, LICENSE, the glibc
-level of the binary, generationDateAndTime, declared parameter ranges against what the FMU
-refuses, and the sign of a zero output.
+"""The FMU archive as shipped: built here by scripts/build-fmu with every platform's binary
+(a failed build fails the test; nothing is skipped), then checked for its contents and size,
+stripped binaries, LICENSE, the glibc level of the ELF binaries, generationDateAndTime,
+declared parameter ranges against what the FMU refuses, and the sign of a zero output.
+The binaries' exports, libraries and runs on each platform: test_platforms.py.
 """
 import math
 import pathlib
@@ -17,6 +18,13 @@ from helpers import REPO
 
 FMU = REPO / "target" / "fmu" / "FractionalIsolator.fmu"
 SO = "binaries/linux64/FractionalIsolator.so"
+BINARIES = {  # what scripts/build-fmu ships, with a size bound ~1.5x the size measured (README, "Platforms")
+    SO: 1_000_000,
+    "binaries/win64/FractionalIsolator.dll": 2_700_000,
+    "binaries/darwin64/FractionalIsolator.dylib": 2_400_000,
+    "binaries/aarch64-linux/FractionalIsolator.so": 1_100_000,
+}
+ELF = [SO, "binaries/aarch64-linux/FractionalIsolator.so"]
 GLIBC_LEVEL = (2, 17)  # scripts/build-fmu links against glibc 2.17 (manylinux2014)
 
 
@@ -29,29 +37,35 @@ def built(tmp_path_factory):
     return str(FMU), extract(str(FMU), str(d))
 
 
-def test_archive_is_small_and_the_binary_stripped(built):
+def test_archive_is_small_and_the_binaries_stripped(built):
     fmu, d = built
     size = FMU.stat().st_size
-    so = pathlib.Path(d) / SO
-    so_size = so.stat().st_size
-    print(f"FMU {size} bytes, .so {so_size} bytes")
-    # measured 317 kB and 653 kB (the .so with debug information was 8.06 MB)
-    assert size < 900_000
-    assert so_size < 1_800_000
-    sections = subprocess.run(["readelf", "-S", "-W", str(so)], capture_output=True, text=True, check=True).stdout
-    assert ".debug_" not in sections and ".symtab" not in sections, "binary is not stripped"
-    # still exports the 34 fmi2 functions
-    dyn = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
-    assert len(set(re.findall(r"\s(fmi2\w+)$", dyn, re.M))) >= 34
+    with zipfile.ZipFile(fmu) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+    assert binaries == sorted(BINARIES), binaries
+    sizes = {b: (pathlib.Path(d) / b).stat().st_size for b in BINARIES}
+    print(f"FMU {size} bytes;", ", ".join(f"{b} {n}" for b, n in sizes.items()))
+    # measured 2.25 MB (one linux64 binary: 317 kB)
+    assert size < 3_400_000
+    for b, n in sizes.items():
+        assert n < BINARIES[b], (b, n)
+    for b in ELF:
+        sections = subprocess.run(["readelf", "-S", "-W", f"{d}/{b}"], capture_output=True, text=True, check=True).stdout
+        assert ".debug_" not in sections and ".symtab" not in sections, f"{b} is not stripped"
+    # linux64 exports exactly the 34 fmi2 functions (every binary: test_platforms.py)
+    dyn = subprocess.run(["nm", "-D", "--defined-only", f"{d}/{SO}"], capture_output=True, text=True, check=True).stdout
+    names = [l.split()[-1] for l in dyn.splitlines() if l.strip()]
+    assert len(names) == 34 and all(n.startswith("fmi2") for n in names), names
 
 
-def test_binary_needs_at_most_glibc_2_17(built):
+def test_elf_binaries_need_at_most_glibc_2_17(built):
     _, d = built
-    dyn = subprocess.run(["objdump", "-T", f"{d}/{SO}"], capture_output=True, text=True, check=True).stdout
-    versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", dyn)}
-    assert versions, "no GLIBC_ symbol versions found (objdump output changed?)"
-    print("highest GLIBC_ version needed:", ".".join(map(str, max(versions))))
-    assert max(versions) <= GLIBC_LEVEL, f"needs GLIBC_{'.'.join(map(str, max(versions)))}"
+    for b in ELF:
+        dyn = subprocess.run(["readelf", "-V", "-W", f"{d}/{b}"], capture_output=True, text=True, check=True).stdout
+        versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", dyn)}
+        assert versions, f"{b}: no GLIBC_ symbol versions found (readelf output changed?)"
+        print(f"{b}: highest GLIBC_ version needed:", ".".join(map(str, max(versions))))
+        assert max(versions) <= GLIBC_LEVEL, f"{b} needs GLIBC_{'.'.join(map(str, max(versions)))}"
 
 
 def test_license_is_in_the_repository_and_the_fmu(built):
@@ -63,7 +77,7 @@ def test_license_is_in_the_repository_and_the_fmu(built):
     with zipfile.ZipFile(fmu) as z:
         assert z.read("documentation/LICENSE.txt").decode() == text
         names = set(z.namelist())
-    assert {"modelDescription.xml", SO, "documentation/index.html", "documentation/LICENSE.txt"} <= names
+    assert {"modelDescription.xml", *BINARIES, "documentation/index.html", "documentation/LICENSE.txt"} <= names
 
 
 def test_generation_date_and_time_is_declared(built):
@@ -196,5 +210,6 @@ def test_documentation_in_the_fmu_says_what_a_user_must_know(built):
         html = " ".join(z.read("documentation/index.html").decode().split())
     for fact in ("max_step", "parameter horizon = 1e-2 s", "set horizon &gt;= 1.010e-2 s", "raise parameter max_step",
                  "fmi2SetRealInputDerivatives", "input_extrapolation", "fmpy simulate --input-file", "set_input_derivatives=True",
-                 "glibc 2.17", "LICENSE.txt", "beyond FMI 2.0", "1061.5 N"):
+                 "glibc 2.17", "LICENSE.txt", "beyond FMI 2.0", "1061.5 N", "binaries/win64", "Windows 10",
+                 "binaries/darwin64", "macOS 10.12", "macOS 11.0", "binaries/aarch64-linux", "FMI 3.0"):
         assert fact in html, fact

@@ -60,6 +60,12 @@ MACOS_MIN = {"x86_64": "10.12", "arm64": "11.0"}
 # byte sizes measured when this was written (README, "Platforms"); a bound 1.5x above
 MAX_SIZE = {"linux64": 1_000_000, "win64": 2_700_000, "darwin64": 2_400_000, "aarch64-linux": 1_100_000}
 LIFECYCLE_TIMEOUT = 600
+REPORT = []  # printed at the end of the pytest run (conftest.py), also under -q
+
+
+def report(line):
+    print(line)
+    REPORT.append(line)
 
 
 def tool(name, package):
@@ -152,7 +158,7 @@ def lifecycle(cmd, label, **kw):
     """Runs the C master; returns its "bits" lines after checking it passed."""
     r = run(cmd, timeout=LIFECYCLE_TIMEOUT, **kw)
     tail = "\n".join(l for l in r.stdout.splitlines() if l.startswith("lifecycle"))
-    print(f"{label}: {tail}")
+    report(f"{label}: {tail.splitlines()[-1] if tail else '(no lifecycle line)'}")
     assert r.returncode == 0, f"{label}: lifecycle failed ({r.returncode}):\n{r.stdout[-4000:]}\n{r.stderr[-4000:]}"
     assert "lifecycle: OK" in r.stdout, r.stdout[-4000:]
     assert "13 errors logged as expected" in r.stdout, tail
@@ -163,7 +169,7 @@ def lifecycle(cmd, label, **kw):
 
 def compare(label, bits, ref):
     if bits == ref:
-        print(f"{label}: {len(bits)} lines of output bits identical to linux64's "
+        report(f"{label}: {len(bits)} lines of output bits identical to linux64's "
               f"(last step: {bits[999].split(' ', 3)[3]}; state hash {bits[-1].split()[-1]})")
         return
     diff = [(a, b) for a, b in zip(ref, bits) if a != b]
@@ -175,6 +181,7 @@ def compare(label, bits, ref):
             if len(x) == 16 and len(y) == 16:
                 fx, fy = (struct.unpack(">d", bytes.fromhex(v))[0] for v in (x, y))
                 worst = max(worst, abs(fx - fy) / max(abs(fx), 1e-300))
+    report(f"{label}: {len(diff)} of {len(ref)} lines DIFFER from linux64 (largest relative difference {worst:.3g})")
     pytest.fail(f"{label}: {len(diff)} of {len(ref)} lines differ from linux64 (largest relative difference "
                 f"{worst:.3g}); first:\n  linux64: {diff[0][0]}\n  {label}: {diff[0][1]}")
 
@@ -217,7 +224,7 @@ def test_the_two_compilers_give_the_same_bits(archive, masters, guid, reference)
     debian_so = r.stdout.strip().splitlines()[-1]
     shipped = rustc_of(archive / BIN["linux64"])
     debian = rustc_of(debian_so)
-    print(f"linux64 shipped: rustc {shipped}; linux64 by Debian's rustc-web: rustc {debian}")
+    report(f"linux64 shipped: rustc {shipped}; linux64 by Debian's rustc-web: rustc {debian}")
     assert shipped != debian, "both binaries come from the same compiler: the test would show nothing"
     bits = lifecycle([masters["linux64"], debian_so, guid, "dump"], f"linux64 by rustc {debian}")
     compare(f"linux64 by rustc {debian}", bits, reference)
@@ -286,7 +293,7 @@ def test_elf_binaries(archive, platform):
     versions = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", out(["readelf", "-V", "-W", so]))}
     assert versions and max(versions) <= GLIBC_LEVEL, f"needs GLIBC_{'.'.join(map(str, max(versions)))}"
     size = so.stat().st_size
-    print(f"{platform}: {size} bytes, needs {sorted(needed)}, highest GLIBC_{'.'.join(map(str, max(versions)))}, "
+    report(f"{platform}: {size} bytes, needs {sorted(needed)}, highest GLIBC_{'.'.join(map(str, max(versions)))}, "
           f"{len(exports)} exports")
     assert size < MAX_SIZE[platform]
 
@@ -300,7 +307,7 @@ def test_win64_dll(archive):
     assert nsyms == 0 and not any(s.startswith((".debug", "/")) for s in sections), f"not stripped: {nsyms} COFF symbols, {sections}"
     assert imports <= PE_SYSTEM, f"imports non-system DLLs: {sorted(imports - PE_SYSTEM)}"
     size = dll.stat().st_size
-    print(f"win64: {size} bytes, imports {sorted(imports)}, {len(exports)} exports, sections {sections}")
+    report(f"win64: {size} bytes, imports {sorted(imports)}, {len(exports)} exports, sections {sections}")
     assert size < MAX_SIZE["win64"]
 
 
@@ -329,7 +336,119 @@ def test_darwin64_dylib_not_run_but_checked(archive):
         assert libs, f"{arch}: no LC_LOAD_DYLIB"
         assert all(l.startswith(("/usr/lib/", "/System/Library/")) for l in libs), f"{arch}: non-system libraries {libs}"
         assert "__DWARF" not in lc and "__debug_" not in lc, f"{arch}: debug sections"
-        print(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, 34 exports (not run)")
+        report(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, 34 exports (not run)")
     size = lib.stat().st_size
-    print(f"darwin64: {size} bytes (universal)")
+    report(f"darwin64: {size} bytes (universal)")
     assert size < MAX_SIZE["darwin64"]
+
+
+# the system libm's transcendental functions (glibc, msvcrt, Apple's libm differ in their last
+# bits): the FMU computes them with the libm crate (src/elementary.rs), so no binary may import
+# one, or its outputs would depend on the machine it runs on
+LIBM = {f + s for f in ("exp", "exp2", "expm1", "log", "log2", "log10", "log1p", "pow", "sin", "cos", "tan",
+                        "sincos", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh",
+                        "atanh", "hypot", "cbrt", "erf", "erfc", "lgamma", "tgamma", "lgamma_r", "_hypot")
+        for s in ("", "f", "l")}
+
+
+def elf_undefined(path):
+    syms = set()
+    for line in out(["readelf", "--dyn-syms", "-W", path]).splitlines():
+        f = line.split()
+        if len(f) >= 8 and f[0].endswith(":") and f[6] == "UND":
+            syms.add(f[7].split("@")[0])
+    return syms
+
+
+def pe_imported_functions(path):
+    text = out([tool("x86_64-w64-mingw32-objdump", "binutils-mingw-w64-x86-64"), "-p", path])
+    names = set()
+    for block in re.split(r"\n\s*DLL Name: ", text)[1:]:
+        for line in block.split("\n\n", 1)[0].splitlines()[2:]:
+            f = line.split()
+            if len(f) >= 3:
+                names.add(f[2])
+    return names
+
+
+@pytest.mark.parametrize("platform", ["linux64", "aarch64-linux", "win64", "darwin64"])
+def test_no_transcendental_function_from_the_system_libm(archive, platform):
+    lib = archive / BIN[platform]
+    if platform == "win64":
+        imported = pe_imported_functions(lib)
+    elif platform == "darwin64":
+        imported = set()
+        for arch in macho_archs(lib):
+            imported |= {n[1:] if n.startswith("_") else n for n in macho_symbols(lib, arch, "--undefined-only")}
+    else:
+        imported = elf_undefined(lib)
+    assert imported, "no imported functions found (tool output changed?)"
+    bad = sorted(imported & LIBM)
+    report(f"{platform}: {len(imported)} imported functions, from the system libm: {bad or 'none'}")
+    assert not bad, f"{platform} calls the system libm for {bad}: outputs would differ across platforms"
+
+
+def macho_slices(data):
+    """(cpu name, bytes of the thin Mach-O) of each slice of a universal binary."""
+    magic, n = struct.unpack_from(">II", data, 0)
+    assert magic == 0xCAFEBABE, hex(magic)
+    cpus = {0x01000007: "x86_64", 0x0100000C: "arm64"}
+    out = []
+    for i in range(n):
+        cpu, _, off, size, _ = struct.unpack_from(">iiIII", data, 8 + 20 * i)
+        out.append((cpus.get(cpu, hex(cpu)), data[off:off + size]))
+    return out
+
+
+def code_signature_check(thin):
+    """Checks the ad-hoc code signature of a thin 64-bit Mach-O: every page hash of its
+    CodeDirectory against the bytes (Apple silicon refuses to load arm64 code without a valid
+    signature; a binary edited after signing, e.g. by a strip, would fail there).
+    Returns (flags, number of pages) or fails."""
+    magic, _, _, _, ncmds, _, _, _ = struct.unpack_from("<IiiIIIII", thin, 0)
+    assert magic == 0xFEEDFACF, hex(magic)
+    off, sig = 32, None
+    for _ in range(ncmds):
+        cmd, size = struct.unpack_from("<II", thin, off)
+        if cmd == 0x1D:  # LC_CODE_SIGNATURE
+            sig = struct.unpack_from("<II", thin, off + 8)
+        off += size
+    assert sig, "no LC_CODE_SIGNATURE"
+    dataoff, _ = sig
+    sb_magic, _, count = struct.unpack_from(">III", thin, dataoff)
+    assert sb_magic == 0xFADE0CC0, hex(sb_magic)
+    cd = None
+    for i in range(count):
+        typ, boff = struct.unpack_from(">II", thin, dataoff + 12 + 8 * i)
+        if typ == 0:  # CSSLOT_CODEDIRECTORY
+            cd = dataoff + boff
+    assert cd is not None, "no CodeDirectory"
+    (cd_magic, _, _, flags, hash_off, _, _, n_code, code_limit, hash_size, hash_type, _, page_log2) = \
+        struct.unpack_from(">IIIIIIIIIBBBB", thin, cd)
+    assert cd_magic == 0xFADE0C02, hex(cd_magic)
+    import hashlib
+    algo = {1: "sha1", 2: "sha256"}[hash_type]
+    page = 1 << page_log2
+    for i in range(n_code):
+        chunk = thin[i * page:min((i + 1) * page, code_limit)]
+        want = thin[cd + hash_off + i * hash_size: cd + hash_off + (i + 1) * hash_size]
+        got = hashlib.new(algo, chunk).digest()[:hash_size]
+        assert got == want, f"page {i} of {n_code}: the code signature does not match the bytes"
+    assert n_code == (code_limit + page - 1) // page
+    return flags, n_code
+
+
+def test_darwin64_code_signatures_match_the_bytes(archive):
+    """NOT run on macOS: the arm64 slice must carry an ad-hoc signature that matches its bytes
+    (macOS on Apple silicon does not load arm64 code otherwise); checked for both slices that
+    have one."""
+    data = (archive / BIN["darwin64"]).read_bytes()
+    for cpu, thin in macho_slices(data):
+        try:
+            flags, pages = code_signature_check(thin)
+        except AssertionError as e:
+            if cpu == "arm64" or "no LC_CODE_SIGNATURE" not in str(e):
+                raise
+            report(f"darwin64 {cpu}: no code signature (not required for x86_64)")
+            continue
+        report(f"darwin64 {cpu}: ad-hoc code signature, flags {flags:#x}, {pages} page hashes match")
