@@ -57,6 +57,7 @@ ELF_SYSTEM = {"libc.so.6", "libm.so.6", "libdl.so.2", "libpthread.so.0", "librt.
 PE_SYSTEM = {"kernel32.dll", "msvcrt.dll", "ntdll.dll", "userenv.dll", "ws2_32.dll", "bcryptprimitives.dll",
              "api-ms-win-core-synch-l1-2-0.dll", "advapi32.dll"}
 MACOS_MIN = {"x86_64": "10.12", "arm64": "11.0"}
+DARWIN_EXTRA = {"_mh_dylib_header", "__dso_handle", "__isOSVersionAtLeast", "__isPlatformVersionAtLeast"}
 # byte sizes measured when this was written (README, "Platforms"); a bound 1.5x above
 MAX_SIZE = {"linux64": 1_000_000, "win64": 2_700_000, "darwin64": 2_400_000, "aarch64-linux": 1_100_000}
 LIFECYCLE_TIMEOUT = 600
@@ -320,9 +321,14 @@ def test_darwin64_dylib_not_run_but_checked(archive):
     assert sorted(archs) == ["arm64", "x86_64"], archs
     for arch in archs:
         exports = {s[1:] if s.startswith("_") else s for s in macho_symbols(lib, arch, "--extern-only", "--defined-only")}
-        assert exports == ALL34, f"{arch}: exports beyond / missing from the 34: {sorted(exports ^ ALL34)[:20]}"
+        assert ALL34 <= exports, f"{arch}: missing exports {sorted(ALL34 - exports)}"
+        # KNOWN GAP (README, "Platforms"): zig's Mach-O linker has no exported-symbols list, so
+        # besides the 34 the dylib exports the two symbols every linker defines (the Mach-O
+        # header, the DSO handle) and compiler-rt's two availability checks that std defines
+        # (#[no_mangle]); no Rust symbol (-Zdefault-visibility=hidden). Anything else fails.
+        assert exports - ALL34 <= DARWIN_EXTRA, f"{arch}: exports beyond the 34: {sorted(exports - ALL34 - DARWIN_EXTRA)[:20]}"
         defined = macho_symbols(lib, arch, "--defined-only")
-        assert len(defined) == 34, f"{arch}: not stripped ({len(defined)} defined symbols)"
+        assert len(defined) == len(exports), f"{arch}: not stripped ({len(defined)} defined symbols, {len(exports)} exported)"
         lc = macho_load_commands(lib, arch)
         assert "filetype DYLIB" in lc.replace("  ", " ") or re.search(r"\bDYLIB\b", lc), lc[:2000]
         m = re.search(r"cmd LC_BUILD_VERSION.*?platform (\w+).*?minos ([0-9.]+)", lc, re.S) \
@@ -336,7 +342,7 @@ def test_darwin64_dylib_not_run_but_checked(archive):
         assert libs, f"{arch}: no LC_LOAD_DYLIB"
         assert all(l.startswith(("/usr/lib/", "/System/Library/")) for l in libs), f"{arch}: non-system libraries {libs}"
         assert "__DWARF" not in lc and "__debug_" not in lc, f"{arch}: debug sections"
-        report(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, 34 exports (not run)")
+        report(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, the 34 fmi2 exports + {sorted(exports - ALL34)} (not run)")
     size = lib.stat().st_size
     report(f"darwin64: {size} bytes (universal)")
     assert size < MAX_SIZE["darwin64"]
@@ -347,7 +353,8 @@ def test_darwin64_dylib_not_run_but_checked(archive):
 # one, or its outputs would depend on the machine it runs on
 LIBM = {f + s for f in ("exp", "exp2", "expm1", "log", "log2", "log10", "log1p", "pow", "sin", "cos", "tan",
                         "sincos", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh",
-                        "atanh", "hypot", "cbrt", "erf", "erfc", "lgamma", "tgamma", "lgamma_r", "_hypot")
+                        "atanh", "hypot", "cbrt", "erf", "erfc", "lgamma", "tgamma", "lgamma_r", "_hypot",
+                        "__sincos_stret", "__exp10")
         for s in ("", "f", "l")}
 
 
@@ -384,6 +391,13 @@ def test_no_transcendental_function_from_the_system_libm(archive, platform):
         imported = elf_undefined(lib)
     assert imported, "no imported functions found (tool output changed?)"
     bad = sorted(imported & LIBM)
+    if platform == "win64":
+        # mingw-w64 links some of its math functions statically (sin, cos, sincos, log1p,
+        # exp2 ... by the x87 instructions): they do not show as imports, but their x87
+        # transcendental instructions do in the code
+        dis = out([tool("x86_64-w64-mingw32-objdump", "binutils-mingw-w64-x86-64"), "-d", lib])
+        x87 = sorted(set(re.findall(r"\s(fsin|fcos|fsincos|fyl2x|fyl2xp1|f2xm1|fptan|fpatan)\b", dis)))
+        bad += [f"x87 {i} (mingw's static libm)" for i in x87]
     report(f"{platform}: {len(imported)} imported functions, from the system libm: {bad or 'none'}")
     assert not bad, f"{platform} calls the system libm for {bad}: outputs would differ across platforms"
 
