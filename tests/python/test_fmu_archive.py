@@ -45,7 +45,7 @@ def test_archive_is_small_and_the_binaries_stripped(built):
     assert binaries == sorted(BINARIES), binaries
     sizes = {b: (pathlib.Path(d) / b).stat().st_size for b in BINARIES}
     print(f"FMU {size} bytes;", ", ".join(f"{b} {n}" for b, n in sizes.items()))
-    # measured 2.42 MB (with the linux64 binary alone it was 317 kB)
+    # measured 2.51 MB (with the linux64 binary alone it was 317 kB)
     assert size < 3_400_000
     for b, n in sizes.items():
         assert n < BINARIES[b], (b, n)
