@@ -11,16 +11,25 @@ def main(argv=None):
     ap = argparse.ArgumentParser(
         prog="sweep",
         description="Parameter / tolerance sweep of the FractionalIsolator FMU on Dask distributed: "
-                    "one fmpy simulation per run, results in OUT/results.parquet (one row per run). "
+                    "one FMU simulation per run (compiled master loop), results in OUT/results.parquet (one row per run). "
                     "Started again with the same spec and output it runs only what is missing.")
     ap.add_argument("spec", help="sweep spec (JSON or TOML); see examples/sweeps/")
     ap.add_argument("--out", help="output directory (default: out/sweep-<spec name>)")
-    ap.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                    help="attach to this running Dask cluster instead of starting a local one")
+    ap.add_argument("--scheduler", metavar="tls://HOST:PORT",
+                    help="attach to this running Dask cluster instead of starting a local one (tls:// with "
+                         "--tls-ca-file/--tls-cert/--tls-key or Dask's TLS configuration; tcp:// only on a "
+                         "trusted network: anyone who reaches its port can run code on the workers)")
+    ap.add_argument("--tls-ca-file", metavar="PEM", help="CA certificate that signed the cluster's certificates")
+    ap.add_argument("--tls-cert", metavar="PEM", help="this client's certificate (signed by that CA)")
+    ap.add_argument("--tls-key", metavar="PEM", help="this client's private key (if not in --tls-cert)")
+    ap.add_argument("--batch", type=int, metavar="N", help="runs per Dask task (default: up to 64, see README)")
     ap.add_argument("--workers", type=int, metavar="N",
                     help="worker processes of the local cluster (default: one per core)")
     ap.add_argument("--fmu", help="FMU to use instead of the spec's (default target/fmu/FractionalIsolator.fmu)")
     ap.add_argument("--serial", action="store_true", help="run one after the other in this process, without Dask")
+    ap.add_argument("--engine", choices=("compiled", "fmpy"), default="compiled",
+                    help="with --serial: the compiled master loop (default) or the same FMI calls one by one "
+                         "through fmpy's FMU2Slave (slow; the reference of the tests)")
     ap.add_argument("--retry-failed", action="store_true", help="run the runs recorded as failed again")
     ap.add_argument("--no-plot", action="store_true", help="do not write the summary plot")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -28,7 +37,7 @@ def main(argv=None):
 
     from .spec import SpecError, load_spec
     from .store import StoreError
-    from .sweep import run_serial, run_sweep
+    from .sweep import run_serial, run_sweep, security_from
 
     try:
         plan = load_spec(a.spec, fmu=a.fmu)
@@ -39,10 +48,18 @@ def main(argv=None):
     progress = not a.no_progress
     try:
         if a.serial:
-            s = run_serial(plan, out, progress=progress, plot=not a.no_plot, retry_failed=a.retry_failed)
+            s = run_serial(plan, out, progress=progress, plot=not a.no_plot, retry_failed=a.retry_failed,
+                           engine=a.engine)
         else:
+            if a.batch is not None and a.batch < 1:
+                print("sweep: --batch must be >= 1", file=sys.stderr)
+                return 2
+            sec = security_from(a.tls_ca_file, a.tls_cert, a.tls_key)
+            if sec and not (a.scheduler or "").startswith("tls://"):
+                print("sweep: --tls-* options need --scheduler tls://HOST:PORT", file=sys.stderr)
+                return 2
             s = run_sweep(plan, out, scheduler=a.scheduler, n_workers=a.workers, progress=progress,
-                          plot=not a.no_plot, retry_failed=a.retry_failed)
+                          plot=not a.no_plot, retry_failed=a.retry_failed, security=sec, batch=a.batch)
     except StoreError as e:
         print(f"sweep: {e}", file=sys.stderr)
         return 2

@@ -40,11 +40,16 @@ on the client, from the seed (numpy's PCG64 for Monte Carlo, scipy's LatinHyperc
 run's parameters do not depend on the workers. The step-like input is
 x = amplitude (1 - exp(-t / tc)) for t >= 0, the sine x = offset + amplitude sin(2 pi f t) for
 t >= 0 (the other sleeve stays at 0); the value before t = 0 is the value at t = 0 (0 for the
-step-like input). Every input becomes an fmpy table with one node per communication point
-t_k, placed 1e-9 h before it, with the signal's value at t_k: fmpy's input derivative at t_k
-is then the slope to t_{k+1}, so over each step the FMU sees the straight line between the
-samples at its two ends (see README "Using it from fmpy"). A CSV signal is linearly
-interpolated at the communication points and must cover 0..stop_time.
+step-like input). Every input becomes arrays of its value and first and second derivative
+at the communication points t_k (x(t_k), x'(t_k), x''(t_k); at t = 0 the right derivatives),
+which the compiled master (fi_master) hands to the FMU at each point: value with
+fmi2SetReal, the derivatives of orders 1 and 2 with fmi2SetRealInputDerivatives
+(simulation.input_model "exact", the default). For the built-in signals they are exact; a
+CSV signal (columns t, x1, x2, covering 0..stop_time) is interpolated by the cubic spline
+through its samples (scipy's CubicSpline, not-a-knot) and its derivatives are the spline's.
+input_model "linear" gives the value and the secant slope to the next point instead (the
+straight lines between the samples, what the sweeps used before), "none" the value only
+(input_derivatives = false).
 """
 
 import hashlib
@@ -59,7 +64,11 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO / "target" / "fmu" / "FractionalIsolator.fmu"
 METHODS = ("grid", "latin_hypercube", "monte_carlo")
 INPUT_TYPES = ("steplike", "sine", "csv")
-NODE_SHIFT = 1e-9  # table nodes sit NODE_SHIFT * step before the communication points
+# what the FMU is given at each communication point (README "Sweeps"): "exact" the value and
+# the derivatives of orders 1 and 2 (analytic inputs: exact; CSV: the cubic spline's),
+# "linear" the value and the secant slope to the next point (straight lines, what the
+# sweeps gave before), "none" the value only (the FMU's input_extrapolation continues it)
+INPUT_MODELS = ("exact", "linear", "none")
 
 
 class SpecError(ValueError):
@@ -119,7 +128,7 @@ def _read_model(fmu_bytes):
 
 
 class Plan:
-    """A checked spec: the FMU bytes, the input tables, the runs and the result columns."""
+    """A checked spec: the FMU bytes, the input arrays, the runs and the result columns."""
 
     def __init__(self, raw, base_dir, fmu=None, name="sweep"):
         _keys("spec", raw, ("fmu", "design", "inputs", "simulation", "metrics", "timeseries",
@@ -162,7 +171,7 @@ class Plan:
     # -- sections -----------------------------------------------------------------------
 
     def _simulation(self, s):
-        _keys("simulation", s, ("stop_time", "step", "input_derivatives"))
+        _keys("simulation", s, ("stop_time", "step", "input_derivatives", "input_model"))
         stop = _number("simulation.stop_time", s.get("stop_time", 0.06))
         h = _number("simulation.step", s.get("step", 1e-5))
         if not (stop > 0 and h > 0):
@@ -173,7 +182,13 @@ class Plan:
         deriv = s.get("input_derivatives", True)
         if not isinstance(deriv, bool):
             raise SpecError("simulation.input_derivatives: expected true or false")
-        self.simulation = {"stop_time": stop, "step": h, "n_steps": n, "input_derivatives": deriv}
+        model = s.get("input_model", "exact" if deriv else "none")
+        if model not in INPUT_MODELS:
+            raise SpecError(f"simulation.input_model: one of {', '.join(INPUT_MODELS)}, got {model!r}")
+        if model != "none" and not deriv:
+            raise SpecError("simulation: input_derivatives = false contradicts input_model = " + repr(model))
+        self.simulation = {"stop_time": stop, "step": h, "n_steps": n, "input_derivatives": model != "none",
+                           "input_model": model}
 
     def _param(self, name):
         if name not in self.fmu_params:
@@ -311,7 +326,7 @@ class Plan:
         if not isinstance(lst, list) or not lst:
             raise SpecError("spec: 'inputs' must be a non-empty list of input signals")
         h, n = self.simulation["step"], self.simulation["n_steps"]
-        tk = np.arange(n + 2) * h  # communication points (one past the end for the last slope)
+        tk = np.arange(n + 2) * h  # communication points (one past the end for the last secant)
         self.inputs = {}
         for i, e in enumerate(lst):
             where = f"inputs[{i}]"
@@ -322,6 +337,8 @@ class Plan:
             if not isinstance(name, str) or not name or name in self.inputs:
                 raise SpecError(f"{where}.name: a unique non-empty name is needed")
             info = {"type": typ}
+            # value, first and second derivative of x1 and x2 at every communication point
+            x = np.zeros((3, 2, n + 2))
             if typ in ("steplike", "sine"):
                 allowed = ("name", "type", "sleeve", "amplitude") + (
                     ("tc",) if typ == "steplike" else ("frequency", "offset"))
@@ -330,32 +347,41 @@ class Plan:
                 if sleeve not in ("x1", "x2"):
                     raise SpecError(f"{where}.sleeve: 'x1' or 'x2', got {sleeve!r}")
                 amp = _number(f"{where}.amplitude", e.get("amplitude", 1e-3))
-                x = np.zeros((2, n + 2))
+                j = 0 if sleeve == "x1" else 1
                 if typ == "steplike":
                     tc = _number(f"{where}.tc", e.get("tc", 2e-3))
                     if tc <= 0:
                         raise SpecError(f"{where}.tc: must be > 0")
-                    xs = amp * -np.expm1(-tk / tc)
+                    ex = np.exp(-tk / tc)
+                    # (the derivatives at t = 0 are the right ones: the input starts there)
+                    x[0, j], x[1, j], x[2, j] = amp * -np.expm1(-tk / tc), amp / tc * ex, -amp / tc**2 * ex
                 else:
                     f = _number(f"{where}.frequency", e.get("frequency"))
                     if f <= 0:
                         raise SpecError(f"{where}.frequency: must be > 0")
                     off = _number(f"{where}.offset", e.get("offset", 0.0))
-                    xs = off + amp * np.sin(2 * np.pi * f * tk)
+                    w = 2 * np.pi * f
+                    sn, cs = np.sin(w * tk), np.cos(w * tk)
+                    x[0, j], x[1, j], x[2, j] = off + amp * sn, amp * w * cs, -amp * w * w * sn
                     info.update(frequency=f, amplitude=amp, sleeve=sleeve, offset=off)
-                x[0 if sleeve == "x1" else 1] = xs
             elif typ == "csv":
                 _keys(where, e, ("name", "type", "path"))
                 x = self._csv(where, e.get("path"), tk)
             else:
                 raise SpecError(f"{where}.type: one of {', '.join(INPUT_TYPES)}, got {typ!r}")
-            table = np.zeros(n + 3, dtype=[("time", float), ("x1", float), ("x2", float)])
-            table["time"][0] = -h
-            table["time"][1:] = tk - NODE_SHIFT * h
-            table["x1"][0], table["x2"][0] = x[0, 0], x[1, 0]
-            table["x1"][1:], table["x2"][1:] = x[0], x[1]
-            info["table"] = table
-            info["sha"] = hashlib.sha256(table.tobytes()).hexdigest()
+            model = self.simulation["input_model"]
+            value = np.ascontiguousarray(x[0].T[: n + 1])  # (n + 1, 2): rows = points
+            if model == "exact":
+                dx, ddx = np.ascontiguousarray(x[1].T[: n + 1]), np.ascontiguousarray(x[2].T[: n + 1])
+            elif model == "linear":  # the secant to the next point
+                dx, ddx = np.ascontiguousarray((np.diff(x[0], axis=1) / h).T[: n + 1]), None
+            else:
+                dx = ddx = None
+            info["x"], info["dx"], info["ddx"] = value, dx, ddx
+            sha = hashlib.sha256(value.tobytes())
+            for a in (dx, ddx):
+                sha.update(b"-" if a is None else a.tobytes())
+            info["sha"] = sha.hexdigest()
             self.inputs[name] = info
 
     def _csv(self, where, p, tk):
@@ -377,7 +403,19 @@ class Plan:
         stop = self.simulation["stop_time"]
         if t[0] > 0 or t[-1] < stop * (1 - 1e-12):
             raise SpecError(f"{where}: {path} covers {t[0]}..{t[-1]} s, the sweep needs 0..{stop} s")
-        return np.vstack([np.interp(tk, t, data[:, 1]), np.interp(tk, t, data[:, 2])])
+        # the cubic spline through the samples (not-a-knot ends; C2: value, slope and
+        # curvature continuous), its value and derivatives at the communication points;
+        # past the last sample (the one point after the stop time) held at its end value
+        from scipy.interpolate import CubicSpline
+
+        x = np.zeros((3, 2, len(tk)))
+        inside = tk <= t[-1]
+        for j in (0, 1):
+            sp = CubicSpline(t, data[:, 1 + j], bc_type="not-a-knot")
+            for d in range(3):
+                x[d, j, inside] = sp(tk[inside], d)
+            x[0, j, ~inside] = data[-1, 1 + j]
+        return x
 
     def _metrics(self, m):
         _keys("metrics", m, ("peak", "rms", "at", "harmonic"))

@@ -5,8 +5,8 @@ An output directory holds
   metrics, status "ok" / "failed", message, wall_s and cpu_s of the run in its worker,
   worker), sorted by run_id; its schema
   metadata carries the sweep's identity (spec, FMU and input data hashes) and the spec;
-- `journal.jsonl`: every result is appended here (one JSON line, flushed and fsync'd) the
-  moment it arrives; `results.parquet` is rewritten from the results so far (atomically:
+- `journal.jsonl`: every result is appended here (one JSON line per run, flushed and
+  fsync'd once per arriving batch of runs) the moment it arrives; `results.parquet` is rewritten from the results so far (atomically:
   temporary file + rename) every few seconds and at the end, after which the journal is
   emptied. A sweep killed at any point has lost nothing but its runs in flight: the next
   start reads the Parquet file plus the journal (a torn last line is ignored) and runs only
@@ -46,6 +46,7 @@ class ResultStore:
         self._load()
         self._journal = open(self.dir / JOURNAL, "a")
         self._last_flush = time.monotonic()
+        self._flush_cost = 0.0
         self._dirty = False
         if self._journal.tell() > 0:  # left by a stopped sweep (maybe with a torn last line,
             self._dirty = True        # which new lines must not be appended to): fold it in now
@@ -99,6 +100,21 @@ class ResultStore:
         return {i for i, r in self.rows.items() if not (retry_failed and r["status"] != "ok")}
 
     def add(self, row, ts=None):
+        self.add_many([(row, ts)])
+
+    def add_many(self, results):
+        """Stores [(row, timeseries or None), ...]: one journal line per run, one fsync for
+        all of them (a Dask task brings a batch of runs)."""
+        for row, ts in results:
+            self._add(row, ts)
+        self._journal.flush()
+        os.fsync(self._journal.fileno())
+        # rewriting the Parquet file costs more as the rows grow: at most every few
+        # seconds and at most ~5 % of the time
+        if time.monotonic() - self._last_flush > max(self.flush_every_s, 20 * self._flush_cost):
+            self.flush()
+
+    def _add(self, row, ts=None):
         if ts is not None:
             parts = self.dir / PARTS
             parts.mkdir(exist_ok=True)
@@ -114,15 +130,12 @@ class ResultStore:
         self.rows[row["run_id"]] = clean
         self._dirty = True
         self._journal.write(json.dumps({"identity": self.plan.identity, "row": clean}) + "\n")
-        self._journal.flush()
-        os.fsync(self._journal.fileno())
-        if time.monotonic() - self._last_flush > self.flush_every_s:
-            self.flush()
 
     def flush(self):
         """Rewrites results.parquet from every result so far and empties the journal."""
         if not self._dirty and (self.dir / RESULTS).exists():
             return
+        t0 = time.monotonic()
         rows = [self.rows[i] for i in sorted(self.rows)]
         table = pa.Table.from_pylist(rows, schema=self.schema)
         tmp = self.dir / (RESULTS + ".tmp")
@@ -131,6 +144,7 @@ class ResultStore:
         self._journal.truncate(0)
         self._journal.seek(0)
         self._last_flush = time.monotonic()
+        self._flush_cost = self._last_flush - t0
         self._dirty = False
 
     def close(self):

@@ -12,6 +12,7 @@ goes on. Ctrl-C (or a crash) loses nothing that had arrived; the same command re
 """
 
 import hashlib
+import math
 import os
 import pathlib
 import signal
@@ -34,18 +35,11 @@ WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 def _code_zip(directory):
-    """This package plus scripts/fmpy_compat.py as one zip for Dask's UploadFile plugin."""
+    """This package as one zip for Dask's UploadFile plugin."""
     path = os.path.join(directory, "fi_sweep_code.zip")
     with zipfile.ZipFile(path, "w") as z:
         for p in sorted(PACKAGE_DIR.glob("*.py")):
             z.write(p, f"fi_sweep/{p.name}")
-        compat = REPO / "scripts" / "fmpy_compat.py"
-        if compat.exists():
-            z.write(compat, "fmpy_compat.py")
-        else:  # installed without the repository: take the module we import
-            import fmpy_compat
-
-            z.write(fmpy_compat.__file__, "fmpy_compat.py")
     return path
 
 
@@ -59,11 +53,11 @@ class _Progress:
             self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True,
                             smoothing=0.1, desc="sweep")
 
-    def update(self, row):
-        self.failed += row["status"] != "ok"
+    def update(self, rows):
+        self.failed += sum(r["status"] != "ok" for r in rows)
         if self.bar is not None:
             self.bar.set_postfix_str(f"failed {self.failed}", refresh=False)
-            self.bar.update(1)
+            self.bar.update(len(rows))
 
     def close(self):
         if self.bar is not None:
@@ -79,9 +73,11 @@ def _finish(store, plan, out_dir, plot):
     return []
 
 
-def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on_result=None):
+def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on_result=None, engine="compiled"):
     """The same runs one after the other in this process, without Dask (the reference the
-    tests compare the distributed sweep with, and `--serial` for debugging)."""
+    tests compare the distributed sweep with, and `--serial` for debugging). engine
+    "fmpy" steps the same FMI calls one by one through fmpy's FMU2Slave instead of the
+    compiled loop (worker.Runner)."""
     from .worker import Runner, extract_fmu
 
     store = ResultStore(out_dir, plan)
@@ -91,12 +87,11 @@ def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on
     t0 = time.perf_counter()
     try:
         with tempfile.TemporaryDirectory(prefix="fi-sweep-") as tmp:
-            runner = Runner(os.path.join(tmp, "fmu"), extract_fmu(plan.fmu_bytes, os.path.join(tmp, "fmu")),
-                            plan.task_config())
+            runner = Runner(extract_fmu(plan.fmu_bytes, os.path.join(tmp, "fmu")), plan.task_config(), engine=engine)
             for run in todo:
                 row, ts = runner.run(run)
                 store.add(row, ts)
-                bar.update(row)
+                bar.update([row])
                 if on_result:
                     on_result(row)
     finally:
@@ -108,31 +103,68 @@ def run_serial(plan, out_dir, progress=False, plot=False, retry_failed=False, on
             "wall_s": time.perf_counter() - t0, "workers": 1, "figures": figures}
 
 
+def security_from(ca_file=None, cert=None, key=None, require_encryption=None):
+    """Dask Security for a tls:// scheduler: the CA that signed the cluster's certificates
+    and this client's certificate and key (PEM files; the key may be inside the certificate
+    file). None of them given: None, and Dask's configuration (distributed.comm.tls.*, e.g.
+    in ~/.config/dask/distributed.yaml) applies as for any Dask client."""
+    if not (ca_file or cert or key):
+        return None
+    from distributed.security import Security
+
+    for what, f in (("CA file", ca_file), ("certificate", cert), ("key", key)):
+        if f and not os.path.isfile(f):
+            raise OSError(f"TLS {what} {f} not found")
+    if not (ca_file and cert):
+        raise OSError("TLS needs the CA file (--tls-ca-file) and this client's certificate (--tls-cert, "
+                      "with --tls-key unless the key is in the certificate file)")
+    return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
+                    require_encryption=True if require_encryption is None else require_encryption)
+
+
 def local_cluster(n_workers):
-    """The LocalCluster of a sweep: n single-threaded worker processes, no dashboard."""
+    """The LocalCluster of a sweep: n single-threaded worker processes on 127.0.0.1, TLS
+    with a temporary certificate, no dashboard."""
     import logging
 
     import dask
     from distributed import LocalCluster
 
+    from distributed.security import Security
+
+    # TLS with a certificate made for this cluster only (Security.temporary: a fresh key and
+    # self-signed certificate in memory, require_encryption): no other process or user on
+    # this machine can connect to its scheduler or workers and run code there
     with dask.config.set(WORKER_CONFIG):
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None, silence_logs=logging.ERROR)
+                            dashboard_address=None, silence_logs=logging.ERROR,
+                            security=Security.temporary(), protocol="tls://", host="127.0.0.1")
+
+
+def default_batch(todo, threads):
+    """Runs per Dask task: enough that Dask's per-task cost (a few ms of scheduler, worker
+    and client work) is spread over many runs, few enough that every worker gets several
+    tasks (load balance, and little to redo when a worker dies): at most 64."""
+    return max(1, min(64, math.ceil(todo / (4 * max(threads, 1)))))
 
 
 def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot=True,
-              retry_failed=False, on_result=None, window=None, cluster_timeout="30s"):
+              retry_failed=False, on_result=None, window=None, cluster_timeout="30s",
+              security=None, batch=None):
     """Runs the missing runs of `plan` on Dask and stores them in `out_dir`.
 
-    scheduler: "tcp://host:port" of an existing cluster; None starts a LocalCluster with
+    scheduler: "tls://host:port" (or "tcp://host:port" on a trusted network) of an
+    existing cluster, with `security` (a distributed.security.Security, see
+    security_from; None: Dask's configuration); None starts a LocalCluster with
     `n_workers` (default: one per core) single-threaded worker processes for this sweep.
+    batch: runs per Dask task (default_batch); window: tasks in flight.
     on_result(row) is called in the client after each stored result (tests use it).
     Returns a summary dict (runs, skipped, ran, failed, lost, wall_s, workers, figures, and
-    startup_s: cluster start and shipping, run_s: first submission to last result)."""
+    startup_s: cluster start and shipping, run_s: first submission to last result, batch)."""
     from distributed import Client, as_completed
     from distributed.diagnostics.plugin import UploadFile
 
-    from .worker import FmuPlugin, task_function
+    from .worker import FmuPlugin, master_files, task_function
 
     store = ResultStore(out_dir, plan)
     done = store.done_ids(retry_failed)
@@ -151,7 +183,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     t0 = time.perf_counter()
     try:
         if scheduler:
-            client = Client(scheduler, timeout=cluster_timeout)
+            client = Client(scheduler, timeout=cluster_timeout, security=security)
         else:
             # the worker processes inherit an ignored SIGINT: Ctrl-C in a terminal then stops
             # only this process, which stores what has arrived and closes the cluster (else
@@ -170,43 +202,49 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
                 code_name = f"fi-sweep-code-{hashlib.sha256(fh.read()).hexdigest()[:16]}"
             # (named: the class's default name "upload_file" would replace a user's upload)
             client.register_plugin(UploadFile(code), name=code_name)
-        plugin = FmuPlugin(plan.identity, plan.fmu_bytes, plan.task_config())
+        plugin = FmuPlugin(plan.identity, plan.fmu_bytes, plan.task_config(), master_files())
         client.register_plugin(plugin)
         t_submit = time.perf_counter()
         summary["startup_s"] = t_submit - t0
         threads = sum(client.nthreads().values()) or 1
         summary["workers"] = len(client.nthreads())
-        window = window or max(16, 4 * threads)
+        batch = batch or default_batch(len(todo), threads)
+        summary["batch"] = batch
+        window = window or max(4, 2 * threads)
         bar = _Progress(len(plan.runs), summary["skipped"], progress)
-        pending = iter(todo)
+        batches = (todo[i:i + batch] for i in range(0, len(todo), batch))
         tag = f"{plan.identity[:12]}-{uuid.uuid4().hex[:6]}"  # unique per start of the sweep
         run_task = task_function()
 
         def submit():
-            run = next(pending, None)
-            if run is None:
+            runs = next(batches, None)
+            if runs is None:
                 return None
-            f = client.submit(run_task, plugin.name, run, key=f"fi-sweep-{tag}-run-{run['run_id']}",
-                              pure=False)
+            f = client.submit(run_task, plugin.name, runs, pure=False,
+                              key=f"fi-sweep-{tag}-runs-{runs[0]['run_id']}-{runs[-1]['run_id']}")
             futures.add(f)
+            sizes[f.key] = len(runs)
             return f
 
+        sizes = {}
         ac = as_completed([f for f in (submit() for _ in range(window)) if f is not None])
         for f in ac:
             futures.discard(f)
             if f.status == "finished":
-                row, ts = f.result()
+                results = f.result()
                 f.release()  # done with it: a worker dying now must not make Dask recompute it
-                store.add(row, ts)
-                bar.update(row)
-                summary["ran"] += 1
+                store.add_many(results)  # one journal line per run, one fsync per batch
+                rows = [row for row, _ in results]
+                bar.update(rows)
+                summary["ran"] += len(rows)
                 if on_result:
-                    on_result(row)
+                    for row in rows:
+                        on_result(row)
             else:  # the scheduler gave up on it (e.g. KilledWorker after repeated deaths)
-                summary["lost"] += 1
+                summary["lost"] += sizes[f.key]
                 err = f.exception()
-                print(f"sweep: {f.key} not done ({type(err).__name__}: {err}); it stays "
-                      "missing and the next start of the same sweep runs it")
+                print(f"sweep: {f.key} not done ({type(err).__name__}: {err}); its runs stay "
+                      "missing and the next start of the same sweep runs them")
             nf = submit()
             if nf is not None:
                 ac.add(nf)
