@@ -322,7 +322,8 @@ class FmuPlugin(WorkerPlugin):
 
     def setup(self, worker):
         directory = os.path.join(worker.local_directory, self.name)
-        install_master(self.master, os.path.join(worker.local_directory, "fi-sweep-master"))
+        # (kept after teardown: the process has the extension module loaded)
+        install_master(self.master, os.path.join(worker.local_directory, "fi_master_shipped"))
         self.runner = Runner(extract_fmu(self.fmu_bytes, directory), self.config)
         self.extractions += 1
 

@@ -109,6 +109,33 @@ def test_local_cluster_equals_one_by_one(spec_path, serial_reference, tmp_path):
     assert (again["ran"], again["skipped"]) == (0, 24)
 
 
+def test_compiled_loop_equals_fmpy_fmu2slave(spec_path, serial_reference, tmp_path):
+    """Point 4: the compiled master loop (fi_master, which every sweep uses) gives the same
+    bits as the same FMI calls with the same arguments stepped one by one from Python
+    through fmpy's low-level FMU2Slave (worker.Runner engine "fmpy"): 24 runs of two
+    inputs, every metric and time series."""
+    s = run_serial(load_spec(spec_path), tmp_path / "fmpy", engine="fmpy")
+    assert (s["ran"], s["failed"]) == (24, 0)
+    got = pq.read_table(tmp_path / "fmpy" / "results.parquet")
+    assert comparable(got).equals(comparable(serial_reference["table"]))
+    assert pq.read_table(tmp_path / "fmpy" / "timeseries.parquet").equals(serial_reference["timeseries"])
+
+
+def test_runs_are_batched_per_task_and_stay_the_unit_of_the_journal(spec_path, serial_reference, tmp_path):
+    """Point 3: many runs per Dask task (here 5: tasks of 5, 5, 5, 5, 4 runs), one journal
+    line and one row per run, the same bits as one by one."""
+    lines = []
+    s = run_sweep(load_spec(spec_path), tmp_path / "out", n_workers=2, progress=False, plot=False, batch=5,
+                  on_result=lambda row: lines.append(
+                      len((tmp_path / "out" / "journal.jsonl").read_text().splitlines())))
+    assert s["batch"] == 5 and s["ran"] == 24
+    got = pq.read_table(tmp_path / "out" / "results.parquet")
+    assert comparable(got).equals(comparable(serial_reference["table"]))
+    # each batch's rows were in the journal (fsync'd) before the client saw them: the
+    # journal grew by whole batches between two flushes into the Parquet file
+    assert lines and all(n % 5 == 0 or n % 5 == 4 or n == 0 for n in lines), lines
+
+
 def test_failed_run_is_recorded_and_the_sweep_goes_on(fmu_path, tmp_path):
     spec = {
         "fmu": fmu_path,
@@ -124,7 +151,7 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(fmu_path, tmp_path):
     assert s["failed"] == 4 and s["lost"] == 0
     msg = {(r["alpha1"], r["c1"]): r["message"] for r in rows}
     assert "parameter alpha1 = 1.5 is out of range" in msg[(1.5, 2.4e5)]
-    assert "c1" in msg[(0.15, -1.0)] and "FMICallException" in msg[(0.15, -1.0)]
+    assert "c1" in msg[(0.15, -1.0)] and "fmi2ExitInitializationMode returned fmi2Error" in msg[(0.15, -1.0)]
     assert all(r["peak_F1"] is None for r in rows if r["status"] == "failed")
     assert all(r["peak_F1"] > 0 for r in rows if r["status"] == "ok")
     # failed runs are results: not run again, unless asked
@@ -269,8 +296,10 @@ def test_spec_errors_name_the_entry(change, message, spec_path, tmp_path):
 
 
 def test_csv_input_equals_the_builtin_generator(fmu_path, tmp_path):
-    """A CSV signal sampled finer than the communication step gives the same table (and
-    so the same run) as the built-in step-like generator, to interpolation error."""
+    """A CSV signal sampled finer than the communication step gives, through its cubic
+    spline, the generator's values and exact derivatives at the communication points to
+    the spline's error, and so the same run to that error. Measured: values 2.2e-19 m,
+    slopes 6e-11 relative, curvatures 3e-7 relative; metrics 4e-11 relative."""
     t = np.arange(0, 20001) * 1e-6  # 0..20 ms at 1 us
     x1 = 1e-3 * -np.expm1(-t / 2e-3)
     np.savetxt(tmp_path / "rig.csv", np.column_stack([t, x1, 0 * t]), delimiter=",",
@@ -280,11 +309,16 @@ def test_csv_input_equals_the_builtin_generator(fmu_path, tmp_path):
                        {"name": "gen", "type": "steplike", "amplitude": 1e-3, "tc": 2e-3}],
             "simulation": {"stop_time": 0.02, "step": 1e-5}}
     plan = load_spec(write_spec(tmp_path / "csv.json", spec))
-    a, b = plan.inputs["rig"]["table"], plan.inputs["gen"]["table"]
-    assert np.array_equal(a["time"], b["time"])
-    # (the last node, one step past the stop time, only closes the table: the CSV ends at
-    # the stop time and is held there)
-    assert np.max(np.abs(a["x1"][:-1] - b["x1"][:-1])) < 1e-12 and not np.any(a["x2"])
+    a, b = plan.inputs["rig"], plan.inputs["gen"]
+    assert a["x"].shape == b["x"].shape == (2001, 2)
+    ex, edx, eddx = (np.max(np.abs(a[k] - b[k])) / np.max(np.abs(b[k])) for k in ("x", "dx", "ddx"))
+    print(f"CSV spline vs exact at the communication points: x {ex:.1e}, dx {edx:.1e}, ddx {eddx:.1e} (relative)")
+    assert ex < 1e-14 and edx < 1e-9 and eddx < 3e-6 and not np.any(a["x"][:, 1])
+    run_serial(plan, tmp_path / "out")
+    rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
+    rel = max(abs(rows[0][c] / rows[1][c] - 1) for c in plan.metric_columns)
+    print(f"CSV run vs generator run: metrics agree to {rel:.1e}")
+    assert rel < 1e-9
 
 
 def test_command_line(spec_path, tmp_path):
@@ -354,7 +388,7 @@ def dask_cluster(tmp_path):
 def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_reference, tmp_path):
     """Point 2 + 4 + 6: --scheduler to a real multi-process cluster; one of its two workers
     is killed (SIGKILL) once it has delivered a result and 4 are in, while it holds runs in
-    flight, and a new worker
+    flight (tasks of 3 runs each), and a new worker
     joins. The sweep is complete, nothing is lost or done twice, and it equals the one-by-one
     runs bit for bit; each worker extracted the FMU once for all its runs (the late one got
     the code and the FMU from the plugins too), and the sweep removed its plugin at the end."""
@@ -375,7 +409,7 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
                 c.wait_for_workers(2, timeout=60)  # (the submission waits meanwhile)
 
     s = run_sweep(load_spec(spec_path), tmp_path / "out", scheduler=dask_cluster["address"],
-                  progress=False, plot=False, on_result=on_result, window=4)
+                  progress=False, plot=False, on_result=on_result, window=4, batch=3)
     assert victim.returncode == -signal.SIGKILL, (s, seen)
     assert (s["ran"], s["lost"], s["failed"], s["workers"]) == (24, 0, 0, 2)
     got = pq.read_table(tmp_path / "out" / "results.parquet")
@@ -383,7 +417,10 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     by = got["worker"].to_pylist()
     n = f"{os.uname().nodename}:{late[0].pid}"
     assert set(by) == {v, w, n}, by  # all three worked; after the kill not the victim
-    assert v not in seen[killed_at[0]:]
+    # (the victim was killed while the client stored one of its batches of 3 runs: the
+    # rest of that batch had arrived with it; nothing of the victim after that batch)
+    end_of_batch = -(-killed_at[0] // 3) * 3
+    assert v not in seen[end_of_batch:]
     # each worker set the FMU plugin up (extracted the FMU) once, imported the code the
     # sweep uploaded, and the plugin was removed from the cluster at the end (teardown:
     # the extracted copies are gone)
@@ -391,11 +428,12 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
         info = c.run(lambda dask_worker: (
             sorted(k for k in dask_worker.plugins if k.startswith("fi-sweep-")),
             [str(p) for p in pathlib.Path(dask_worker.local_directory).glob("fi-sweep-*")],
-            sys.modules["fi_sweep"].__file__))
+            sys.modules["fi_sweep"].__file__, sys.modules["fi_master"].__file__))
     assert len(info) == 2
-    for plugins, extracted, code in info.values():
+    for plugins, extracted, code, master in info.values():
         assert plugins == [] and extracted == []
         assert "fi_sweep_code.zip" in code
+        assert "fi_master_shipped" in master  # the compiled master the plugin shipped
     name = f"fi-sweep-{load_spec(spec_path).identity[:16]}"
     for d in dask_cluster["dirs"]:
         log = (d / "log.txt").read_text()
