@@ -248,13 +248,24 @@ def _instantiate_with_logger(fmu, logger):
     fmu.instantiate(callbacks=cb, loggingOn=False)
 
 
+def fsum(a):
+    """math.fsum of a float64 array (correctly rounded: the same bits), by fi_master's
+    compiled fsum when it is there."""
+    try:
+        from fi_master import fsum as fast
+    except ImportError:
+        return math.fsum(a)
+    return fast(a)
+
+
 def metrics(r, cfg, inp):
     """The metrics of one run from fmpy's result `r` (outputs at the communication points
     t_k = k h, k = 0..n). RMS is over those points; F at a time is interpolated linearly
     between them; the harmonic amplitude and phase are the least-squares fit
     F = a sin(w t) + b cos(w t) + c over the whole periods (to the nearest step) that end at
     the stop time and start after `settle` (phase relative to the input's sine, degrees in
-    (-180, 180]). Sums are math.fsum (correctly rounded) and sin/cos those of the C library,
+    (-180, 180]). Sums are correctly rounded (math.fsum's value, computed by fi_master.fsum)
+    and sin/cos those of the C library,
     not numpy's CPU-dependent SIMD reductions and kernels: the metrics of a run are the same
     bits on every worker of a platform."""
     met, sim = cfg["metrics"], cfg["simulation"]
@@ -263,7 +274,7 @@ def metrics(r, cfg, inp):
         out[f"peak_{v}"] = float(np.max(np.abs(r[v])))
     for v in met["rms"]:
         x = np.asarray(r[v], dtype=float)
-        out[f"rms_{v}"] = math.sqrt(math.fsum(x * x) / len(x))
+        out[f"rms_{v}"] = math.sqrt(fsum(x * x) / len(x))
     tk = np.arange(sim["n_steps"] + 1) * sim["step"]
     if met["at"]:
         for t in met["at"]["times"]:
@@ -285,8 +296,8 @@ def harmonic(tk, x, inp, settle, sim):
     w = 2 * np.pi * f
     basis = [np.array([math.sin(w * v) for v in t]), np.array([math.cos(w * v) for v in t]),
              np.ones_like(t)]
-    gram = [[math.fsum(p * q) for q in basis] for p in basis]
-    rhs = [math.fsum(p * y) for p in basis]
+    gram = [[fsum(p * q) for q in basis] for p in basis]
+    rhs = [fsum(p * y) for p in basis]
     a, b, _ = _solve3(gram, rhs)
     phase = math.degrees(math.atan2(b, a)) + (180.0 if inp["amplitude"] < 0 else 0.0)
     phase = (phase + 180.0) % 360.0 - 180.0

@@ -14,7 +14,8 @@ sigma0 + r e^{+-i theta} (mpmath.quad, tanh-sinh), plus the residues of the pole
 the rays: the zeros of Z = m s^2 + P1 + P2 on the principal sheet (the input's poles and the cut lie left of the rays). For large orders the damping moves the zero of Z left of the rays (then it has no
 residue there), so the zeros are searched from several starts and each counted only where
 it lies right of the rays; the value is checked by a second contour (another theta and
-sigma0, which encloses other poles) and must agree to 1e-12 of the peak. The run's
+sigma0, which may enclose other poles) and must agree to 1e-12 of the peak; of the
+contours of CONTOURS the two that pass farthest from the zeros are used. The run's
 parameters come from the spec's seeded design (fi_sweep.spec: sampling only), and the test
 checks that they are the same bits.
 """
@@ -140,6 +141,19 @@ def response(model, t, theta, sigma0):
     return out
 
 
+CONTOURS = [(0.75, 20), (0.6, 60), (0.7, 40), (0.8, 10), (0.65, 100), (0.85, 5)]
+
+
+def contours(model):
+    """The two contours (theta, sigma0) of CONTOURS that pass farthest (in angle seen
+    from sigma0) from every zero of Z: a pole next to a ray would spoil the quadrature."""
+    def margin(c):
+        theta, s0 = mp.pi * c[0], mp.mpf(c[1])
+        return min([abs(abs(mp.arg(r - s0)) - theta) for r in model.roots] or [mp.pi])
+    best = sorted(CONTOURS, key=margin, reverse=True)[:2]
+    return [(mp.pi * c[0], mp.mpf(c[1])) for c in best]
+
+
 def main():
     sys.path.insert(0, str(REPO / "python"))
     from fi_sweep.spec import Plan
@@ -151,8 +165,9 @@ def main():
     for run in plan.runs:
         par = dict(DEFAULT, **run["params"])
         model = Model(par)
-        a = [response(model, k * H, 3 * mp.pi / 4, mp.mpf(20)) for k in STEPS]
-        b = [response(model, k * H, 0.6 * mp.pi, mp.mpf(60)) for k in STEPS]
+        (ta, sa), (tb, sb) = contours(model)
+        a = [response(model, k * H, ta, sa) for k in STEPS]
+        b = [response(model, k * H, tb, sb) for k in STEPS]
         peak = max(abs(float(v)) for r in a for v in r)
         diff = max(abs(float(x - y)) for ra, rb in zip(a, b) for x, y in zip(ra, rb)) / peak
         print(f"run {run['run_id']}: alpha1 {par['alpha1']:.4f} alpha2 {par['alpha2']:.4f}, "
@@ -160,6 +175,7 @@ def main():
               f"({time.time() - t0:.0f} s)", flush=True)
         assert diff < 1e-12, diff
         runs.append({"run_id": run["run_id"], "params": run["params"],
+                     "contours": [[float(ta / mp.pi), float(sa)], [float(tb / mp.pi), float(sb)]],
                      "roots": [[float(r.real), float(r.imag)] for r in model.roots],
                      "contour_agreement": diff,
                      "f1": [float(r[0]) for r in a], "f2": [float(r[1]) for r in a]})
@@ -167,7 +183,7 @@ def main():
     OUT.write_text(json.dumps({
         "generator": "tests/python/mc_alpha_reference.py", "dps": mp.mp.dps,
         "method": "Bromwich contour deformed to rays sigma0 + r e^{+-i theta} + residues (mpmath.quad); "
-                  "second contour theta = 0.6 pi, sigma0 = 60 as a check",
+                  "a second contour as a check (contours: theta / pi, sigma0 of each run)",
         "spec": mc_spec("FMU"), "times": [k * H for k in STEPS], "steps": STEPS, "runs": runs}, indent=1))
     print(f"wrote {OUT} in {time.time() - t0:.0f} s")
 

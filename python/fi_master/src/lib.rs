@@ -417,8 +417,79 @@ impl Binary {
     }
 }
 
+/// The correctly rounded sum of the values (Shewchuk's exact partials, the algorithm and
+/// final half-even correction of CPython's math.fsum, so the same bits as math.fsum for
+/// finite values); None when a value or a partial is not finite (the caller falls back to
+/// math.fsum, which handles those). several times faster than math.fsum over a numpy array.
+fn exact_sum(xs: &[f64]) -> Option<f64> {
+    let mut p: Vec<f64> = Vec::with_capacity(32);
+    for &v in xs {
+        let mut x = v;
+        let mut i = 0;
+        for j in 0..p.len() {
+            let mut y = p[j];
+            if x.abs() < y.abs() {
+                std::mem::swap(&mut x, &mut y);
+            }
+            let hi = x + y;
+            let lo = y - (hi - x);
+            if lo != 0.0 {
+                p[i] = lo;
+                i += 1;
+            }
+            x = hi;
+        }
+        if !x.is_finite() {
+            return None;
+        }
+        p.truncate(i);
+        p.push(x);
+    }
+    let mut n = p.len();
+    if n == 0 {
+        return Some(0.0);
+    }
+    n -= 1;
+    let mut hi = p[n];
+    let mut lo = 0.0;
+    while n > 0 {
+        let x = hi;
+        n -= 1;
+        let y = p[n];
+        hi = x + y;
+        let yr = hi - x;
+        lo = y - yr;
+        if lo != 0.0 {
+            break;
+        }
+    }
+    if n > 0 && ((lo < 0.0 && p[n - 1] < 0.0) || (lo > 0.0 && p[n - 1] > 0.0)) {
+        let y = lo * 2.0;
+        let x = hi + y;
+        let yr = x - hi;
+        if y == yr {
+            hi = x;
+        }
+    }
+    Some(hi)
+}
+
+/// fsum(array) -> float or None: the correctly rounded sum of a float64 array (C-contiguous,
+/// any shape), the same value as math.fsum; None if not finite (use math.fsum then).
+#[pyfunction]
+fn fsum(a: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+    let buf = PyBuffer::<f64>::get(a).map_err(|e| PyValueError::new_err(format!("expected a float64 array ({e})")))?;
+    if !buf.is_c_contiguous() {
+        return Err(PyValueError::new_err("the array must be C-contiguous"));
+    }
+    // SAFETY: a C-contiguous float64 buffer of item_count values, exported while `buf` lives.
+    let xs = unsafe { std::slice::from_raw_parts(buf.buf_ptr() as *const f64, buf.item_count()) };
+    Ok(exact_sum(xs))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Binary>()?;
+    m.add_function(wrap_pyfunction!(fsum, m)?)?;
     Ok(())
 }

@@ -28,8 +28,19 @@ import zipfile
 import numpy as np
 
 from ._core import Binary
+from ._core import fsum as _fsum
 
-__all__ = ["simulate", "Model", "FmuError", "Binary"]
+__all__ = ["simulate", "Model", "FmuError", "Binary", "fsum"]
+
+
+def fsum(values):
+    """math.fsum (the correctly rounded sum, the same bits) of a float64 array, in compiled
+    code: several times faster than math.fsum over a numpy array."""
+    import math
+
+    a = np.ascontiguousarray(values, dtype=float)
+    s = _fsum(a)
+    return math.fsum(a.ravel().tolist()) if s is None else s
 
 _PLATFORM = {"linux": "linux64", "darwin": "darwin64", "win32": "win64"}
 
