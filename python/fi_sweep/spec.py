@@ -46,7 +46,9 @@ which the compiled master (fi_master) hands to the FMU at each point: value with
 fmi2SetReal, the derivatives of orders 1 and 2 with fmi2SetRealInputDerivatives
 (simulation.input_model "exact", the default). For the built-in signals they are exact; a
 CSV signal (columns t, x1, x2, covering 0..stop_time) is interpolated by the cubic spline
-through its samples (scipy's CubicSpline, not-a-knot) and its derivatives are the spline's.
+through its samples (scipy's CubicSpline, not-a-knot) and its derivatives are the spline's
+("interpolation": "linear": the straight lines between the samples, their slopes, no
+curvature).
 input_model "linear" gives the value and the secant slope to the next point instead (the
 straight lines between the samples, what the sweeps used before), "none" the value only
 (input_derivatives = false).
@@ -365,8 +367,11 @@ class Plan:
                     x[0, j], x[1, j], x[2, j] = off + amp * sn, amp * w * cs, -amp * w * w * sn
                     info.update(frequency=f, amplitude=amp, sleeve=sleeve, offset=off)
             elif typ == "csv":
-                _keys(where, e, ("name", "type", "path"))
-                x = self._csv(where, e.get("path"), tk)
+                _keys(where, e, ("name", "type", "path", "interpolation"))
+                interp = e.get("interpolation", "spline")
+                if interp not in ("spline", "linear"):
+                    raise SpecError(f"{where}.interpolation: 'spline' or 'linear', got {interp!r}")
+                x = self._csv(where, e.get("path"), tk, interp)
             else:
                 raise SpecError(f"{where}.type: one of {', '.join(INPUT_TYPES)}, got {typ!r}")
             model = self.simulation["input_model"]
@@ -384,7 +389,7 @@ class Plan:
             info["sha"] = sha.hexdigest()
             self.inputs[name] = info
 
-    def _csv(self, where, p, tk):
+    def _csv(self, where, p, tk, interp="spline"):
         if not isinstance(p, str):
             raise SpecError(f"{where}.path: the CSV file (columns t, x1, x2) is needed")
         path = self.base_dir / p
@@ -406,14 +411,23 @@ class Plan:
         # the cubic spline through the samples (not-a-knot ends; C2: value, slope and
         # curvature continuous), its value and derivatives at the communication points;
         # past the last sample (the one point after the stop time) held at its end value
+        # ("linear": the straight lines between the samples, value and the slope of the
+        # segment that starts at or before the point, no curvature)
         from scipy.interpolate import CubicSpline
 
         x = np.zeros((3, 2, len(tk)))
         inside = tk <= t[-1]
+        # (a sample within 1e-9 step of a point counts as on it: its segment starts there)
+        slack = 1e-9 * (tk[1] - tk[0])
+        seg = np.clip(np.searchsorted(t, tk[inside] + slack, side="right") - 1, 0, len(t) - 2)
         for j in (0, 1):
-            sp = CubicSpline(t, data[:, 1 + j], bc_type="not-a-knot")
-            for d in range(3):
-                x[d, j, inside] = sp(tk[inside], d)
+            if interp == "spline":
+                sp = CubicSpline(t, data[:, 1 + j], bc_type="not-a-knot")
+                for d in range(3):
+                    x[d, j, inside] = sp(tk[inside], d)
+            else:
+                x[0, j, inside] = np.interp(tk[inside], t, data[:, 1 + j])
+                x[1, j, inside] = (np.diff(data[:, 1 + j]) / np.diff(t))[seg]
             x[0, j, ~inside] = data[-1, 1 + j]
         return x
 
