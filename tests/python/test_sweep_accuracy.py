@@ -33,8 +33,9 @@ from helpers import case, reference  # noqa: E402
 # max |F - F_exact| / peak over the run's reference times and F1, F2: bound (measured)
 BOUND_MC_EXACT = 1e-6  # the bound; measured worst run: see MEASURED below
 MEASURED = {
-    "mc exact": 2.6e-7,      # worst of the 16 runs (alpha near 0.95 right after the kink)
-    "mc secant": 8.7e-5,     # the input model before (straight lines): worst run
+    "mc exact": 5.5e-8,      # worst of the 16 runs (alpha1 0.555, alpha2 0.491)
+    "mc secant": 9.8e-3,     # the input model before (straight lines): worst run, alpha1 0.897
+                             # (also what fmpy's simulate_fmu with the old table gave, 9.80e-3)
     "csv spline 1e-5": 1.4e-8,   # samples at the communication points
     "csv lines 1e-5": 2.7e-8,
     "csv spline 1e-4": 3.3e-8,   # samples every 10 steps
