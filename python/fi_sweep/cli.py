@@ -58,6 +58,15 @@ def main(argv=None):
             if sec and not (a.scheduler or "").startswith("tls://"):
                 print("sweep: --tls-* options need --scheduler tls://HOST:PORT", file=sys.stderr)
                 return 2
+            if (a.scheduler or "").startswith("tls://") and not sec:
+                import dask
+
+                if not (dask.config.get("distributed.comm.tls.ca-file", None)
+                        and dask.config.get("distributed.comm.tls.client.cert", None)):
+                    print("sweep: a tls:// scheduler needs the cluster's CA and this client's certificate: "
+                          "--tls-ca-file, --tls-cert, --tls-key (or distributed.comm.tls.* in Dask's "
+                          "configuration)", file=sys.stderr)
+                    return 2
             s = run_sweep(plan, out, scheduler=a.scheduler, n_workers=a.workers, progress=progress,
                           plot=not a.no_plot, retry_failed=a.retry_failed, security=sec, batch=a.batch)
     except StoreError as e:

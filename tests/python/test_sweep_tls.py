@@ -153,7 +153,8 @@ def test_sweep_on_a_tls_cluster_and_clients_without_its_certificates_are_refused
                           "--scheduler", addr, "--no-progress", "--no-plot"],
                          capture_output=True, text=True, timeout=300,
                          env=dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="5s"))
-    assert bad.returncode != 0 and "6 runs" not in bad.stdout, bad.stdout + bad.stderr
+    assert bad.returncode == 2 and "needs the cluster's CA and this client's certificate" in bad.stderr, \
+        bad.stdout + bad.stderr
     from distributed import Client
     from distributed.security import Security
 
