@@ -141,24 +141,17 @@ def main():
         runner = Runner(d, plan.task_config())
         runs = plan.runs[: a.serial_runs]
         runner.run(runs[0])
-        inits, stepss, ends, walls, cpus = [], [], [], [], []
-        cfg = plan.task_config()
-        t0, c0 = time.perf_counter(), time.process_time()
-        for r in runs:
-            w0 = time.perf_counter()
-            _, failed, _, (ti, ts, te) = runner.simulate(r["params"], cfg["inputs"][r["input"]])
-            inits.append(ti)
-            stepss.append(ts)
-            ends.append(te)
-            walls.append(time.perf_counter() - w0)
-        sim_wall = (time.perf_counter() - t0) / len(runs)
-        sim_cpu = (time.process_time() - c0) / len(runs)
+        inits, stepss, ends, walls = [], [], [], []
         t0, c0 = time.perf_counter(), time.process_time()
         for r in runs:
             row, _ = runner.run(r)
             assert row["status"] == "ok", row
-            cpus.append(row["cpu_s"])
-        run_wall = (time.perf_counter() - t0) / len(runs)
+            ti, ts, te = runner.last_timings
+            inits.append(ti)
+            stepss.append(ts)
+            ends.append(te)
+            walls.append(row["wall_s"])
+        run_wall = statistics.fmean(walls)
         run_cpu = (time.process_time() - c0) / len(runs)
         init, stepping, end = (statistics.fmean(v) for v in (inits, stepss, ends))
         own = c * 1e-9 * steps

@@ -43,6 +43,7 @@ class ResultStore:
         self.flush_every_s = flush_every_s
         self.schema = self._schema(plan)
         self.rows = {}
+        self._table, self._in_table, self._new = None, set(), []  # what results.parquet holds
         self._load()
         self._journal = open(self.dir / JOURNAL, "a")
         self._last_flush = time.monotonic()
@@ -128,6 +129,7 @@ class ResultStore:
         # in memory first: a Ctrl-C anywhere below still has the row in the final flush
         # (which empties the journal, so nothing may be in the journal that is not here)
         self.rows[row["run_id"]] = clean
+        self._new.append(row["run_id"])
         self._dirty = True
         self._journal.write(json.dumps({"identity": self.plan.identity, "row": clean}) + "\n")
 
@@ -136,8 +138,15 @@ class ResultStore:
         if not self._dirty and (self.dir / RESULTS).exists():
             return
         t0 = time.monotonic()
-        rows = [self.rows[i] for i in sorted(self.rows)]
-        table = pa.Table.from_pylist(rows, schema=self.schema)
+        new = set(self._new)
+        if self._table is not None and not new & self._in_table:
+            # only the rows since the last flush are converted (a sweep of 1e5 runs would
+            # otherwise spend most of the client's time converting the same rows again)
+            add = pa.Table.from_pylist([self.rows[i] for i in sorted(new)], schema=self.schema)
+            table = pa.concat_tables([self._table, add]).sort_by("run_id")
+        else:  # the first flush, or runs done again (--retry-failed): all rows
+            table = pa.Table.from_pylist([self.rows[i] for i in sorted(self.rows)], schema=self.schema)
+        self._table, self._in_table, self._new = table, set(self.rows), []
         tmp = self.dir / (RESULTS + ".tmp")
         pq.write_table(table, tmp)
         os.replace(tmp, self.dir / RESULTS)

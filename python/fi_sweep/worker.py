@@ -97,6 +97,7 @@ class Runner:
         self.engine = engine
         self.where = f"{socket.gethostname()}:{os.getpid()}"
         self.runs = 0  # runs done with this extraction
+        self.last_timings = None  # (init_s, steps_s, end_s) of the last run's FMI calls
         import fi_master
 
         self.model = fi_master.Model(fmu_dir)  # (the fmpy engine uses its variable table)
@@ -203,7 +204,7 @@ class Runner:
         ts = None
         t0, c0 = time.perf_counter(), time.process_time()
         try:
-            out, failed, messages, _ = self.simulate(run["params"], inp)
+            out, failed, messages, self.last_timings = self.simulate(run["params"], inp)
             if failed:
                 text = _message(messages)
                 why = f"{failed[0]} returned {failed[1]}"
