@@ -92,3 +92,19 @@ def test_a_refused_parameter_raises_with_the_fmus_message(fmu_path):
         m = fi_master.Model(fmu_path)
         m.binary.run(m.guid, m.resource_uri, [], [], [], [], [0], x1[:5], None, None, [2], np.empty(11),
                      0.0, 1e-5, 10)
+
+
+def test_fsum_is_math_fsum():
+    """fi_master.fsum (the sweeps' metrics) gives math.fsum's bits: random magnitudes over
+    40 decades, cancellations, the half-even case of CPython's tests, empty."""
+    import math
+
+    rng = np.random.default_rng(24)
+    cases = [np.array([]), np.array([1e-16, 1.0, 1e16]), np.array([1e16, 1.0, -1e16, 1e-16])]
+    for _ in range(500):
+        a = rng.standard_normal(int(rng.integers(1, 400))) * 10.0 ** rng.integers(-20, 20)
+        cases.append(np.concatenate([a, -a[: len(a) // 3], a * a]))
+    for a in cases:
+        assert fi_master.fsum(a) == math.fsum(a.tolist()), a
+    with pytest.raises(OverflowError):  # not finite: handed to math.fsum, which says so
+        fi_master.fsum(np.array([1e308, 1e308]))
