@@ -31,7 +31,14 @@ PACKAGE_DIR = pathlib.Path(__file__).resolve().parent
 # stack of the running task every 10 ms, taking the GIL from fmpy's Python master loop; off,
 # a run costs less CPU in a worker (see benches/sweep_bench.py). For workers of an existing
 # cluster set it where they start: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False.
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# The periodic work of an idle cluster (the event-loop tick monitor every 20 ms, psutil's
+# system monitor every 0.5 s, work stealing every 0.1 s) took 5.9 % of a core in the
+# scheduler + client and 5.7 % in two workers; with a 1 s tick, a 5 s monitor and no work
+# stealing (the sweep keeps a bounded window of equal tasks, nothing to steal) 2.8 % / 2.2 %.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.admin.system-monitor.interval": "5s",
+                 "distributed.scheduler.work-stealing": False}
 
 
 def _code_zip(directory):
