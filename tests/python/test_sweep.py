@@ -162,7 +162,10 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(fmu_path, tmp_path):
 def _start_cli(spec_path, out):
     env = dict(os.environ, PYTHONPATH=str(REPO / "python"))
     return subprocess.Popen([sys.executable, "-m", "fi_sweep", str(spec_path), "--out", str(out),
-                             "--workers", "1", "--no-progress", "--no-plot"],
+                             "--workers", "1", "--no-progress", "--no-plot",
+                             # one run per task: the compiled loop does these 10 ms runs in a
+                             # few ms, the sweep must still be mid-way when it is stopped
+                             "--batch", "1"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
 
@@ -174,7 +177,7 @@ def _wait_for(out, n, proc, timeout=60):
             return
         if proc.poll() is not None:
             pytest.fail(f"the sweep ended before {n} results: {proc.communicate()}")
-        time.sleep(0.05)
+        time.sleep(0.01)
     pytest.fail(f"no {n} results after {timeout} s")
 
 
