@@ -34,7 +34,7 @@ use crate::tolerances::{
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-use crate::elementary::{exp, ln, norm, powf};
+use crate::elementary::{exp, from_polar, ln, norm, powf};
 
 /// One term `amp e^{rate t}` of an [`Excitation`] (only its real part is the displacement).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -79,7 +79,7 @@ impl Excitation {
     /// `x(t) = x0 + A e^{-sigma t} sin(2 pi f t + phase)` for t >= 0:
     /// one term `amp = -i A e^{i phase}`, `rate = -sigma + i 2 pi f`.
     pub fn damped_sine(x0: f64, amplitude: f64, freq_hz: f64, decay_rate: f64, phase_rad: f64) -> Self {
-        let amp = Complex64::new(0.0, -amplitude) * Complex64::from_polar(1.0, phase_rad);
+        let amp = Complex64::new(0.0, -amplitude) * from_polar(1.0, phase_rad);
         let rate = Complex64::new(-decay_rate, 2.0 * PI * freq_hz);
         Excitation { x0, terms: vec![ExpTerm { amp, rate }] }
     }
@@ -237,8 +237,8 @@ const G2: usize = 4;
 /// The five proper transfer functions `[P1^2/Z, P1 P2/Z, P2^2/Z, P1/Z, P2/Z]` on the upper
 /// side of the cut, s = l e^{i pi} (s^a = l^a e^{i pi a}, s^2 = l^2).
 fn proper_on_cut(p: &Params, l: f64) -> [Complex64; 5] {
-    let p1 = p.k1 + p.c1 * Complex64::from_polar(powf(l, p.alpha1), PI * p.alpha1);
-    let p2 = p.k2 + p.c2 * Complex64::from_polar(powf(l, p.alpha2), PI * p.alpha2);
+    let p1 = p.k1 + p.c1 * from_polar(powf(l, p.alpha1), PI * p.alpha1);
+    let p2 = p.k2 + p.c2 * from_polar(powf(l, p.alpha2), PI * p.alpha2);
     let z = p.m * l * l + p1 + p2;
     [p1 * p1 / z, p1 * p2 / z, p2 * p2 / z, p1 / z, p2 / z]
 }

@@ -48,8 +48,10 @@ fn no_source_file_calls_the_system_libm() {
             }
             let code = line.split("//").next().unwrap();
             for m in SYSTEM_LIBM {
-                let pat = format!(".{m}(");
-                if code.contains(&pat) {
+                let method = format!(".{m}(");
+                // `x.exp()`, and the type-qualified `f64::exp(..)`, `Complex64::from_polar(..)`
+                let via_type = ["f64", "Complex64", "Complex"].iter().any(|t| code.contains(&format!("{t}::{m}(")));
+                if code.contains(&method) || via_type {
                     found.push(format!("{}:{}: {}", f.strip_prefix(root).unwrap().display(), i + 1, line.trim()));
                 }
             }

@@ -1,7 +1,7 @@
 //! The measured spectrum: its columns, the CSV format, synthetic spectra and decimation.
 
 use super::super::AnalysisError;
-use crate::elementary::{arg, norm};
+use crate::elementary::{arg, from_polar, norm};
 use crate::params::Params;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
@@ -156,7 +156,7 @@ pub fn parse_csv(text: &str) -> Result<Measurement, AnalysisError> {
             if mag <= 0.0 {
                 return Err(AnalysisError::Data { line: ln + 1, message: format!("{}_mag = {mag}: need a magnitude > 0 N/m", w.name()) });
             }
-            data[k].push(Complex64::from_polar(mag, num(pi)?.to_radians()));
+            data[k].push(from_polar(mag, num(pi)?.to_radians()));
         }
     }
     Measurement::new(f, cols.iter().map(|c| c.0).zip(data).collect())
