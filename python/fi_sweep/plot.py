@@ -5,12 +5,30 @@ distribution of each metric (last column, histogram with mean and 5 / 95 % quant
 signal (`summary.png`, or `summary_<input>.png` when the sweep has several); failed runs are
 left out and counted in the title."""
 
+import os
 import pathlib
+import re
+import unicodedata
 
 import numpy as np
 import pyarrow.parquet as pq
 
 from .store import RESULTS
+
+
+def file_name(name, names=()):
+    """summary_<input>.png for an input's name, safe in any directory: letters and digits
+    of any script kept (NFC), every other character '_', at most 100 characters; a name
+    that maps to the same file name as another input's gets its index appended."""
+    def safe(n):
+        n = unicodedata.normalize("NFC", n)
+        return re.sub(r"[^\w.-]", "_", n).lstrip(".")[:100] or "_"
+
+    base = safe(name)
+    clash = [n for n in names if safe(n) == base]
+    if len(clash) > 1:
+        base = f"{base}-{list(names).index(name)}"
+    return f"summary_{base}.png"
 
 
 def summary_plot(plan, out_dir, metrics=None):
@@ -83,8 +101,16 @@ def summary_plot(plan, out_dir, metrics=None):
         fig.suptitle(f"{plan.name}: {plan.method}, input {name}, {n_ok} runs"
                      + (f" ({failed} failed, not shown)" if failed else ""), fontsize=10)
         fig.tight_layout()
-        path = out_dir / ("summary.png" if len(inputs) == 1 else f"summary_{name}.png")
-        fig.savefig(path, dpi=110)
+        path = out_dir / ("summary.png" if len(inputs) == 1 else file_name(name, inputs))
+        tmp = out_dir / (path.name + ".tmp")
+        try:
+            os.unlink(tmp)  # (a link there is removed, not followed)
+        except FileNotFoundError:
+            pass
+        with open(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644),
+                  "wb") as fh:
+            fig.savefig(fh, dpi=110, format="png")
+        os.replace(tmp, path)  # (replaces a link at that name, never writes through it)
         plt.close(fig)
         written.append(str(path))
     return written

@@ -62,6 +62,9 @@ import pathlib
 
 import numpy as np
 
+from . import limits
+from .limits import LimitError, human
+
 REPO = pathlib.Path(__file__).resolve().parents[2]
 DEFAULT_FMU = REPO / "target" / "fmu" / "FractionalIsolator.fmu"
 METHODS = ("grid", "latin_hypercube", "monte_carlo")
@@ -77,13 +80,30 @@ class SpecError(ValueError):
     """A spec that cannot be run; the message says which entry and why."""
 
 
+def _no_duplicates(pairs):
+    seen = {}
+    for k, v in pairs:
+        if k in seen:
+            raise SpecError(f"key {k!r} appears twice in one object")
+        seen[k] = v
+    return seen
+
+
 def load_spec(path, fmu=None):
-    """Reads, checks and expands a spec file. `fmu` overrides the spec's FMU path."""
+    """Reads, checks and expands a spec file. `fmu` overrides the spec's FMU path.
+    The spec is a regular file of at most limits.SPEC_MAX_BYTES, UTF-8 (a byte-order mark
+    is accepted), without duplicate keys."""
     path = pathlib.Path(path)
     try:
-        text = path.read_text()
+        data = limits.read_limited(path, "the spec", limits.SPEC_MAX_BYTES)
+    except LimitError as e:
+        raise SpecError(str(e)) from None
     except OSError as e:
         raise SpecError(f"cannot read the spec {path}: {e.strerror}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{path}: not UTF-8 text (byte {e.start})") from None
     if path.suffix.lower() == ".toml":
         import tomllib
 
@@ -93,9 +113,13 @@ def load_spec(path, fmu=None):
             raise SpecError(f"{path}: not valid TOML: {e}") from None
     else:
         try:
-            raw = json.loads(text)
+            raw = json.loads(text, object_pairs_hook=_no_duplicates)
         except json.JSONDecodeError as e:
             raise SpecError(f"{path}: not valid JSON: {e}") from None
+        except SpecError as e:
+            raise SpecError(f"{path}: {e}") from None
+        except RecursionError:
+            raise SpecError(f"{path}: nested too deeply") from None
     return Plan(raw, path.parent, fmu=fmu, name=path.stem)
 
 
@@ -111,6 +135,32 @@ def _keys(where, d, allowed):
     extra = sorted(set(d) - set(allowed))
     if extra:
         raise SpecError(f"{where}: unknown key(s) {', '.join(extra)} (allowed: {', '.join(allowed)})")
+
+
+def _check_unpacked(fmu_path, fmu_bytes):
+    """The FMU's members may not unpack to more than limits.FMU_MAX_UNPACKED (a zip bomb
+    would fill every worker's disk)."""
+    import io
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(fmu_bytes)) as z:
+            total = sum(i.file_size for i in z.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        raise SpecError(f"{fmu_path}: not an FMU (zip archive): {e}") from None
+    if total > limits.FMU_MAX_UNPACKED:
+        raise SpecError(f"{fmu_path}: its files unpack to {human(total)} ({total} bytes), more than the "
+                        f"limit of {human(limits.FMU_MAX_UNPACKED)}")
+
+
+def _planned_bytes(n_steps, n_inputs, runs, columns):
+    """What the client holds for a plan, from the sizes alone (measured, README "Limits"):
+    per input its value and two derivatives at n + 1 points (48 bytes a point) and the
+    signal being built (48 bytes a point more, for one input at a time), and per run its
+    entry in the plan, its row in the store and its share of the Parquet table being
+    written (about 1 kB + 120 bytes a column)."""
+    per_point = 48 * (n_steps + 2)
+    return per_point * (n_inputs + 2) + runs * (1000 + 120 * columns)
 
 
 def _read_model(fmu_bytes):
@@ -129,6 +179,20 @@ def _read_model(fmu_bytes):
     return params, outputs
 
 
+def _check_name(where, name):
+    """An input's name: any letters (not only ASCII), at most limits.MAX_NAME_CHARS, no
+    control characters, no path separators and not "." or ".." (it becomes part of the
+    plot's file name in --out; plot.file_name maps it to a safe one as well)."""
+    import unicodedata
+
+    if len(name) > limits.MAX_NAME_CHARS:
+        raise SpecError(f"{where}: {len(name)} characters, more than the limit of {limits.MAX_NAME_CHARS}")
+    bad = [c for c in name if c in "/\\" or unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")]
+    if bad or name in (".", "..") or name != name.strip():
+        raise SpecError(f"{where}: {name!r}: no path separators, control characters, surrounding blanks, "
+                        "'.' or '..' in a name")
+
+
 class Plan:
     """A checked spec: the FMU bytes, the input arrays, the runs and the result columns."""
 
@@ -140,11 +204,17 @@ class Plan:
         self.raw = raw
         fmu_path = pathlib.Path(fmu) if fmu else (
             self.base_dir / raw["fmu"] if "fmu" in raw else DEFAULT_FMU)
-        if not fmu_path.is_file():
+        if not fmu_path.exists():
             hint = " (build it with scripts/build-fmu)" if fmu_path == DEFAULT_FMU else ""
             raise SpecError(f"FMU {fmu_path} not found{hint}")
         self.fmu_path = fmu_path
-        self.fmu_bytes = fmu_path.read_bytes()
+        try:
+            self.fmu_bytes = limits.read_limited(fmu_path, "the FMU", limits.FMU_MAX_BYTES)
+        except LimitError as e:
+            raise SpecError(str(e)) from None
+        except OSError as e:
+            raise SpecError(f"cannot read the FMU {fmu_path}: {e.strerror}") from None
+        _check_unpacked(fmu_path, self.fmu_bytes)
         self.fmu_sha = hashlib.sha256(self.fmu_bytes).hexdigest()
         try:
             self.fmu_params, self.fmu_outputs = _read_model(self.fmu_bytes)
@@ -152,6 +222,7 @@ class Plan:
             raise SpecError(f"{fmu_path}: cannot read its modelDescription.xml: {e}") from None
 
         self._simulation(raw.get("simulation", {}))
+        self._sizes(raw)  # before anything is allocated
         self._design(raw.get("design"))
         self._inputs(raw.get("inputs"))
         self._metrics(raw.get("metrics", {"peak": ["F1", "F2"], "rms": ["F1", "F2"]}))
@@ -172,12 +243,81 @@ class Plan:
 
     # -- sections -----------------------------------------------------------------------
 
+    def _sizes(self, raw):
+        """Runs, inputs, parameters, columns and the planned memory from the spec's sizes,
+        before any array or list is made (the entries' other checks come later)."""
+        d = raw.get("design") if isinstance(raw.get("design"), dict) else {}
+        inputs = raw.get("inputs")
+        n_in = len(inputs) if isinstance(inputs, list) else 1
+        if n_in > limits.MAX_INPUTS:
+            raise SpecError(f"inputs: {n_in} input signals, more than the limit of {limits.MAX_INPUTS:,}")
+        params = d.get("parameters") if isinstance(d.get("parameters"), dict) else {}
+        fixed = d.get("fixed") if isinstance(d.get("fixed"), dict) else {}
+        if len(params) + len(fixed) > limits.MAX_PARAMETERS:
+            raise SpecError(f"design: {len(params) + len(fixed)} parameters, more than the limit of "
+                            f"{limits.MAX_PARAMETERS:,}")
+        method = d.get("method", "grid")
+        samples, where = None, None
+        if method == "grid":
+            sizes = []
+            for k, v in params.items():
+                if not isinstance(v, dict):
+                    continue
+                num = len(v["values"]) if isinstance(v.get("values"), list) else v.get("num")
+                if isinstance(num, int) and not isinstance(num, bool) and num >= 1:
+                    sizes.append((k, num))
+            samples = math.prod(n for _, n in sizes)
+            where = ("design.parameters: a grid of " + " x ".join(f"{n:,} ({k})" for k, n in sizes)
+                     + f" = {samples:,} points")
+        else:
+            n = d.get("n")
+            if isinstance(n, int) and not isinstance(n, bool) and n >= 1:
+                samples, where = n, f"design.n: {n:,} samples"
+        runs = samples * n_in if samples is not None else 0
+        if runs > limits.MAX_RUNS:
+            raise SpecError(f"{where} x {n_in} input{'s' if n_in != 1 else ''} = {runs:,} runs, more than the "
+                            f"limit of {limits.MAX_RUNS:,} runs per sweep (docs/limits-sweep.md): split the "
+                            "sweep into several (other seeds, or parts of the grid) with their own --out")
+        m = raw.get("metrics") if isinstance(raw.get("metrics"), dict) else {}
+
+        def count(v):
+            return len(v) if isinstance(v, list) else 2
+
+        at = m.get("at") if isinstance(m.get("at"), dict) else {}
+        hm = m.get("harmonic") if isinstance(m.get("harmonic"), dict) else {}
+        cols = (count(m.get("peak", [])) + count(m.get("rms", []))
+                + (count(at.get("times", [])) * count(at.get("variables", [])) if at else 0)
+                + (2 * count(hm.get("variables", [])) if hm else 0))
+        if cols > limits.MAX_COLUMNS:
+            raise SpecError(f"metrics: {cols:,} metric columns, more than the limit of {limits.MAX_COLUMNS:,}")
+        n_steps = self.simulation["n_steps"]
+        planned = _planned_bytes(n_steps, n_in, runs, cols + len(params) + len(fixed))
+        if planned > limits.MAX_PLAN_BYTES:
+            inputs_part = 48 * (n_steps + 2) * (n_in + 2)
+            why = (f"simulation: {n_steps:,} steps x {n_in} inputs" if inputs_part > planned / 2
+                   else f"{where} x {n_in} inputs = {runs:,} runs of {cols} metrics")
+            raise SpecError(f"{why}: planned memory {human(planned)}, more than the limit of "
+                            f"{human(limits.MAX_PLAN_BYTES)} (docs/limits-sweep.md)")
+        ts = raw.get("timeseries")
+        if isinstance(ts, dict):
+            every = ts.get("every", 1)
+            nv = count(ts.get("variables", ["F1", "F2"]))
+            if isinstance(every, int) and not isinstance(every, bool) and every >= 1:
+                tsb = runs * (n_steps // every + 1) * (nv + 2) * 8
+                if tsb > limits.MAX_TIMESERIES_BYTES:
+                    raise SpecError(f"timeseries: {runs:,} runs x {n_steps // every + 1:,} points x {nv + 2} columns "
+                                    f"= {human(tsb)}, more than the limit of {human(limits.MAX_TIMESERIES_BYTES)} "
+                                    "(keep fewer points: a larger 'every')")
+
     def _simulation(self, s):
         _keys("simulation", s, ("stop_time", "step", "input_derivatives", "input_model"))
         stop = _number("simulation.stop_time", s.get("stop_time", 0.06))
         h = _number("simulation.step", s.get("step", 1e-5))
         if not (stop > 0 and h > 0):
             raise SpecError("simulation: stop_time and step must be > 0")
+        if stop / h > limits.MAX_STEPS + 0.5:
+            raise SpecError(f"simulation: stop_time / step = {stop:g} / {h:g} = {stop / h:.4g} communication "
+                            f"steps per run, more than the limit of {limits.MAX_STEPS:,} (docs/limits-sweep.md)")
         n = round(stop / h)
         if abs(n * h - stop) > 1e-9 * stop:
             raise SpecError(f"simulation: stop_time {stop} is not a whole number of steps {h}")
@@ -268,7 +408,7 @@ class Plan:
         _keys(where, d, ("low", "high", "num", "scale", "rel", "delta", "nominal"))
         lo, hi = self._bounds(where, name, d)
         num = d.get("num")
-        if not isinstance(num, int) or num < 1:
+        if not isinstance(num, int) or isinstance(num, bool) or num < 1:
             raise SpecError(f"{where}: a grid axis needs 'values' or low/high (or rel/delta) and num >= 1")
         scale = d.get("scale", "linear")
         if scale == "log":
@@ -338,6 +478,7 @@ class Plan:
             name = e.get("name", f"{typ}{i}")
             if not isinstance(name, str) or not name or name in self.inputs:
                 raise SpecError(f"{where}.name: a unique non-empty name is needed")
+            _check_name(f"{where}.name", name)
             info = {"type": typ}
             # value, first and second derivative of x1 and x2 at every communication point
             x = np.zeros((3, 2, n + 2))
@@ -392,14 +533,27 @@ class Plan:
     def _csv(self, where, p, tk, interp="spline"):
         if not isinstance(p, str):
             raise SpecError(f"{where}.path: the CSV file (columns t, x1, x2) is needed")
-        path = self.base_dir / p
+        path = self._inside(f"{where}.path", p)
+        try:
+            raw = limits.read_limited(path, "the CSV file", limits.CSV_MAX_BYTES)
+            text = raw.decode("utf-8-sig")  # (Excel's "CSV UTF-8" starts with a byte-order mark)
+        except LimitError as e:
+            raise SpecError(f"{where}: {e}") from None
+        except OSError as e:
+            raise SpecError(f"{where}: cannot read {path}: {e.strerror}") from None
+        except UnicodeDecodeError as e:
+            raise SpecError(f"{where}: cannot read {path}: not UTF-8 text (byte {e.start})") from None
+        import io
+
         try:
             try:
-                data = np.loadtxt(path, delimiter=",", ndmin=2)
+                data = np.loadtxt(io.StringIO(text), delimiter=",", ndmin=2)
             except ValueError:  # a header line
-                data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        except (OSError, ValueError) as e:
+                data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as e:
             raise SpecError(f"{where}: cannot read {path}: {e}") from None
+        if not np.all(np.isfinite(data)):
+            raise SpecError(f"{where}: {path}: a value is not a finite number")
         if data.shape[1] < 3 or len(data) < 2:
             raise SpecError(f"{where}: {path} needs columns t, x1, x2 and at least 2 rows")
         t = data[:, 0]
@@ -430,6 +584,20 @@ class Plan:
                 x[1, j, inside] = (np.diff(data[:, 1 + j]) / np.diff(t))[seg]
             x[0, j, ~inside] = data[-1, 1 + j]
         return x
+
+    def _inside(self, where, p):
+        """The file a spec names, relative to the spec's folder and inside it: no absolute
+        path, no '..' out of it, no symbolic link that leads out of it (the spec reads only
+        the files in its folder that it names)."""
+        rel = pathlib.PurePath(p)
+        if not p or "\0" in p or rel.is_absolute() or pathlib.PureWindowsPath(p).drive:
+            raise SpecError(f"{where}: {p!r}: a path relative to the spec's folder is needed")
+        base = self.base_dir.resolve()
+        path = (base / rel).resolve()
+        if path != base and base not in path.parents:
+            raise SpecError(f"{where}: {p!r} leads out of the spec's folder {base} (through '..' or a "
+                            "symbolic link): put the file in that folder")
+        return path
 
     def _metrics(self, m):
         _keys("metrics", m, ("peak", "rms", "at", "harmonic"))

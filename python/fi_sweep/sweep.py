@@ -253,7 +253,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     finally:  # also on Ctrl-C or an error: store what has arrived, stop what we started
         if bar is not None:
             bar.close()
-        store.close()
+        store_error = store.close(raise_error=False)  # (a full disk: raised once the cluster is closed)
         try:
             if client is not None and futures:
                 client.cancel(list(futures))
@@ -266,6 +266,8 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
                 cluster.close()
         except Exception:  # noqa: BLE001 - a cluster already gone (Ctrl-C reaches the workers too)
             pass
+        if store_error is not None:
+            raise store_error
     summary["wall_s"] = time.perf_counter() - t0
     summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
     summary["figures"] = _finish(store, plan, out_dir, plot) if completed else []

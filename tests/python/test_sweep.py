@@ -480,8 +480,7 @@ def test_store_reads_parquet_plus_journal_and_skips_a_torn_line(spec_path, seria
     store.flush()  # runs 0-4 in the Parquet file
     for r in rows[5:9]:
         store.add(r)  # runs 5-8 only in the journal
-    store._journal.write(json.dumps({"identity": plan.identity, "row": rows[9]})[:40])
-    store._journal.flush()
+    os.write(store._fd, json.dumps({"identity": plan.identity, "row": rows[9]})[:40].encode())
     again = ResultStore(out, plan)
     assert sorted(again.rows) == list(range(9))
     assert [again.rows[i] for i in range(9)] == rows[:9]
