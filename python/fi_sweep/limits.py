@@ -49,6 +49,11 @@ def human(n):
     return _human(n)
 
 
+def size_text(n):
+    """'203 bytes' or '1.5 MiB (1572864 bytes)'."""
+    return f"{n} bytes" if n < KiB else f"{_human(n)} ({n} bytes)"
+
+
 def check_regular(path, what, limit, follow=True):
     """os.stat of `path` if it is a regular file within `limit` bytes, else LimitError
     (OSError if it does not exist). follow=False: a symbolic link is refused too."""
@@ -61,8 +66,7 @@ def check_regular(path, what, limit, follow=True):
                 else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
         raise LimitError(f"{what} {path} is {kind}, not a regular file: refused")
     if st.st_size > limit:
-        raise LimitError(f"{what} {path} is {_human(st.st_size)} ({st.st_size} bytes), more than the "
-                         f"limit of {_human(limit)} ({limit} bytes)")
+        raise LimitError(f"{what} {path} is {size_text(st.st_size)}, more than the limit of {size_text(limit)}")
     return st
 
 
@@ -85,7 +89,7 @@ def read_limited(path, what, limit):
             chunks.append(b)
             size += len(b)
         if size > limit:
-            raise LimitError(f"{what} {path} is more than the limit of {_human(limit)} ({limit} bytes)")
+            raise LimitError(f"{what} {path} is more than the limit of {size_text(limit)} (it grew while read)")
         return b"".join(chunks)
     finally:
         os.close(fd)

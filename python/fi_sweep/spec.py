@@ -250,7 +250,7 @@ class Plan:
         inputs = raw.get("inputs")
         n_in = len(inputs) if isinstance(inputs, list) else 1
         if n_in > limits.MAX_INPUTS:
-            raise SpecError(f"inputs: {n_in} input signals, more than the limit of {limits.MAX_INPUTS:,}")
+            raise SpecError(f"inputs: {n_in:,} input signals, more than the limit of {limits.MAX_INPUTS:,}")
         params = d.get("parameters") if isinstance(d.get("parameters"), dict) else {}
         fixed = d.get("fixed") if isinstance(d.get("fixed"), dict) else {}
         if len(params) + len(fixed) > limits.MAX_PARAMETERS:

@@ -249,7 +249,7 @@ class ResultStore:
         run = ""
         if line is not None:
             m = re.search(rb'"run_id"\s*:\s*(-?\d+)\b', line[:4096])
-            if m:
+            if m and 0 <= int(m.group(1)) < len(self.plan.runs):
                 run = f" (run {int(m.group(1))} is run again unless a good row of it exists)"
         self.report(f"{self.dir / what} {kind} {lineno}: {why}: skipped{run}")
         if line is not None:
