@@ -548,3 +548,43 @@ def test_non_ascii_names_and_links_in_out(finished, tmp_path):
     with pytest.raises(StoreError, match="journal.jsonl is a symbolic link: refused"):
         run_serial(plan, other)
     assert victim.read_text() == "keep me"
+
+
+def test_full_journal_write_is_cut_back_to_whole_batches(finished, tmp_path, monkeypatch):
+    """ENOSPC in the middle of a batch's journal write (injected at os.write: the tmpfs
+    tests above fill the disk at the time series or Parquet writes first): the journal is
+    cut back to the end of the last whole batch, no partial line stays, the error says
+    what to do, and the next store holds every row journaled before."""
+    import errno
+
+    from fi_sweep import store as store_mod
+
+    plan = finished["plan"]
+    rows = finished["table"].to_pylist()
+    out = tmp_path / "out"
+    store = ResultStore(out, plan)
+    store.add_many([(r, None) for r in rows[:4]])
+    size = (out / JOURNAL).stat().st_size
+    real = os.write
+
+    def half_then_full(fd, data):
+        if fd == store._fd:
+            monkeypatch.setattr(store_mod.os, "write", raise_full)
+            return real(fd, bytes(data[: len(data) // 2]))
+        return real(fd, data)
+
+    def raise_full(fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store_mod.os, "write", half_then_full)
+    with pytest.raises(StoreError, match=r"no space left on the device of .*journal.jsonl .*the results stored "
+                                         r"before are kept \(4 results\).* run the same command again"):
+        store.add_many([(r, None) for r in rows[4:8]])
+    monkeypatch.setattr(store_mod.os, "write", real)
+    assert (out / JOURNAL).stat().st_size == size
+    lines = (out / JOURNAL).read_text().splitlines()
+    assert [json.loads(line)["row"]["run_id"] for line in lines] == [0, 1, 2, 3]
+    os.close(store._fd)
+    again = ResultStore(out, plan)
+    assert sorted(again.rows) == [0, 1, 2, 3] and again.rejected == []
+    again.close()
