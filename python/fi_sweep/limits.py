@@ -29,7 +29,7 @@ MAX_INPUTS = 1_000              # input signals per sweep
 MAX_PARAMETERS = 1_000          # swept + fixed parameters
 MAX_COLUMNS = 10_000            # metric columns (peak, rms, at x times, harmonic)
 MAX_PLAN_BYTES = 2 * GiB        # planned memory of the client: input arrays + runs + rows
-MAX_TIMESERIES_BYTES = 2 * GiB  # timeseries.parquet's data (merged in memory at the end)
+MAX_TIMESERIES_BYTES = 2 * GiB  # timeseries.parquet's data (disk; merged streamed, below RESULTS_MAX_BYTES)
 MAX_MESSAGE_CHARS = 4_000       # a run's message (the FMU's log) kept in its row
 MAX_NAME_CHARS = 100            # an input's name (also part of a plot's file name)
 

@@ -406,6 +406,62 @@ class ResultStore:
             raise err
         return err
 
+    def _merge_stream(self, ts_file, parts):
+        """timeseries.parquet := its earlier runs (less those in `parts`) and the parts, in
+        run_id order, streamed: a batch of the old file, one part and a row group of ~1M
+        rows being written in memory at a time (both inputs are sorted by run_id and time)."""
+        import numpy as np
+        import pyarrow.compute as pc
+
+        part_ids = sorted((int(p.name.split(".")[0]), p) for p in parts)
+        redone = pa.array([i for i, _ in part_ids], pa.int64())
+        old = pq.ParquetFile(ts_file) if _regular_or_absent(
+            ts_file, "the time series file", limits.RESULTS_MAX_BYTES) else None
+        schema = pq.read_schema(part_ids[0][1])
+        tmp = ts_file.with_name(ts_file.name + ".tmp")
+        group = 1 << 20
+        try:
+            with _create(tmp) as fh:
+                with pq.ParquetWriter(fh, schema) as writer:
+                    pending, count = [], 0
+
+                    def emit(t, last=False):
+                        nonlocal count
+                        if t is not None and t.num_rows:
+                            pending.append(t)
+                            count += t.num_rows
+                        if pending and (count >= group or last):
+                            writer.write_table(pa.concat_tables(pending), row_group_size=group)
+                            pending.clear()
+                            count = 0
+
+                    pi = 0
+                    for batch in (old.iter_batches(batch_size=1 << 16) if old is not None else ()):
+                        t = pa.Table.from_batches([batch]).cast(schema)
+                        t = t.filter(pc.invert(pc.is_in(t["run_id"], value_set=redone)))
+                        ids = t["run_id"].to_numpy()
+                        while pi < len(part_ids) and len(ids):
+                            k = int(np.searchsorted(ids, part_ids[pi][0]))
+                            if k == len(ids):
+                                break
+                            emit(t.slice(0, k))
+                            t, ids = t.slice(k), ids[k:]
+                            emit(pq.read_table(part_ids[pi][1]).cast(schema))
+                            pi += 1
+                        emit(t)
+                    for _, path in part_ids[pi:]:
+                        emit(pq.read_table(path).cast(schema))
+                    emit(None, last=True)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, ts_file)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+
     def _merge_timeseries(self):
         parts_dir = self.dir / PARTS
         if not parts_dir.exists() or not stat.S_ISDIR(os.lstat(parts_dir).st_mode):
@@ -417,19 +473,9 @@ class ResultStore:
             (parts if ok else stray).append(p)
         if not parts:
             return
-        import pyarrow.compute as pc
-
-        tables = []
         ts_file = self.dir / TIMESERIES
         try:
-            if _regular_or_absent(ts_file, "the time series file", limits.RESULTS_MAX_BYTES):
-                old = pq.read_table(ts_file)  # keep the earlier runs' series, less those written again
-                redone = pa.array([int(p.name.split(".")[0]) for p in parts], pa.int64())
-                tables.append(old.filter(pc.invert(pc.is_in(old["run_id"], value_set=redone))))
-            tables += [pq.read_table(p) for p in parts]
-            table = pa.concat_tables(tables)
-            table = table.sort_by([("run_id", "ascending"), ("time", "ascending")])
-            _write_parquet(table, ts_file, row_group_size=1 << 20)
+            self._merge_stream(ts_file, parts)
         except OSError as e:
             if limits.is_disk_full(e):
                 raise _disk_full(ts_file, e, "all of them; the time series parts stay in " + PARTS) from None

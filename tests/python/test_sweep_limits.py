@@ -588,3 +588,32 @@ def test_full_journal_write_is_cut_back_to_whole_batches(finished, tmp_path, mon
     again = ResultStore(out, plan)
     assert sorted(again.rows) == [0, 1, 2, 3] and again.rejected == []
     again.close()
+
+
+def test_timeseries_merge_is_streamed_and_equals_the_sorted_union(tmp_path):
+    """The merge of timeseries.parquet with the parts of the runs done since (point 2:
+    bounded memory): old runs 0, 2, .., 298 (700 points each, written in row groups of
+    1000 rows that cut through runs), parts for 80 runs, some of them redone: the result
+    equals the sorted union with the parts replacing the old series."""
+    import random
+
+    import numpy as np
+
+    def run_table(i, n, v):
+        return pa.table({"run_id": pa.array([i] * n, pa.int64()), "time": pa.array(np.arange(n) * 1.0),
+                         "F1": pa.array(np.full(n, v))})
+
+    old_ids = list(range(0, 300, 2))
+    pq.write_table(pa.concat_tables([run_table(i, 700, 1.0) for i in old_ids]), tmp_path / "timeseries.parquet",
+                   row_group_size=1000)
+    new_ids = sorted(random.Random(4).sample(range(300), 80))
+    parts = []
+    for i in new_ids:
+        parts.append(tmp_path / f"{i}.parquet")
+        pq.write_table(run_table(i, 700, 2.0), parts[-1])
+    ResultStore.__new__(ResultStore)._merge_stream(tmp_path / "timeseries.parquet", parts)
+    got = pq.read_table(tmp_path / "timeseries.parquet")
+    want = pa.concat_tables([run_table(i, 700, 1.0) for i in old_ids if i not in new_ids]
+                            + [run_table(i, 700, 2.0) for i in new_ids])
+    assert got.equals(want.sort_by([("run_id", "ascending"), ("time", "ascending")]))
+    assert not (tmp_path / "timeseries.parquet.tmp").exists()
