@@ -10,6 +10,11 @@ one Parquet file with one row per run (`fi_sweep.store`), written as they arrive
 sweep that is stopped resumes where it was (`fi_sweep.sweep`). `scripts/sweep spec.json` is
 the command line (`fi_sweep.cli`); clusters are reached over TLS (`--scheduler tls://...`).
 
+Every file the sweep reads has a size limit and must be a regular file, the sizes of a sweep
+(runs, steps, inputs, columns, planned memory) are checked before it plans, the journal is
+checked line by line on resume, and a full disk is an error that loses nothing journaled
+(`fi_sweep.limits`, docs/limits-sweep.md).
+
 The workers need only numpy and distributed: `fi_sweep.worker` imports nothing else at the
 top, and the sweep ships this package, the FMU and the compiled loop to them (no shared
 filesystem, nothing of this repository installed there).
