@@ -642,6 +642,10 @@ class Plan:
                 cols += [f"amp_{v}", f"phase_{v}_deg"]
         if not cols:
             raise SpecError("metrics: no metric asked for")
+        dup = sorted({c for c in cols if cols.count(c) > 1}) if len(set(cols)) != len(cols) else []
+        if dup:
+            raise SpecError(f"metrics: the column(s) {', '.join(dup)} would appear twice (metrics.at.times "
+                            "that print the same with %g, or a variable listed twice)")
         self.metric_columns = cols
 
     def _timeseries(self, ts):

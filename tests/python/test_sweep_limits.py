@@ -344,6 +344,8 @@ def test_huge_n_is_a_spec_error_before_planning(n, fmu_path, tmp_path):
       "simulation": {"stop_time": 0.5, "step": 1e-5}, "design": {"method": "monte_carlo", "n": 1000, "seed": 1,
                                                                   "parameters": {}}},
      "timeseries: 2,000 runs x 50,001 points x 4 columns = 2.98 GiB, more than the limit of 2 GiB"),
+    ({"metrics": {"at": {"times": [0.001, 0.0010000001], "variables": ["F2"]}}},
+     "metrics: the column(s) F2_at_0.001 would appear twice"),
     ({"inputs": [{"name": f"s{i}", "type": "steplike"} for i in range(limits.MAX_INPUTS + 1)]},
      f"inputs: {limits.MAX_INPUTS + 1:,} input signals, more than the limit of {limits.MAX_INPUTS:,}"),
 ])
@@ -541,6 +543,14 @@ def test_non_ascii_names_and_links_in_out(finished, tmp_path):
                                                                   "summary_正弦_550_Hz.png"]
     assert all(pathlib.Path(f).parent == out and not pathlib.Path(f).is_symlink() for f in s["figures"])
     assert set(pq.read_table(out / RESULTS)["input"].to_pylist()) == {"Prüfstand – Stoß Ω", "正弦 550 Hz"}
+    # a link as the time series parts' folder is refused (no part written through it)
+    third = tmp_path / "out3"
+    third.mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    os.symlink(tmp_path / "elsewhere", third / "timeseries.parts")
+    with pytest.raises(StoreError, match="timeseries.parts is not a directory"):
+        run_serial(plan, third)
+    assert list((tmp_path / "elsewhere").iterdir()) == []
     # a link as the journal (which is appended to) is refused
     other = tmp_path / "out2"
     other.mkdir()
