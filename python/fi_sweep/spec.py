@@ -109,7 +109,7 @@ def load_spec(path, fmu=None):
 
         try:
             raw = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
+        except (tomllib.TOMLDecodeError, ValueError, RecursionError) as e:
             raise SpecError(f"{path}: not valid TOML: {e}") from None
     else:
         try:
@@ -120,10 +120,14 @@ def load_spec(path, fmu=None):
             raise SpecError(f"{path}: {e}") from None
         except RecursionError:
             raise SpecError(f"{path}: nested too deeply") from None
+        except ValueError as e:  # e.g. an integer of more than 4300 digits
+            raise SpecError(f"{path}: not a valid JSON spec: {e}") from None
     return Plan(raw, path.parent, fmu=fmu, name=path.stem)
 
 
 def _number(where, v):
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 1e300:
+        raise SpecError(f"{where}: expected a finite number, got an integer of {len(str(abs(v)))} digits")
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise SpecError(f"{where}: expected a finite number, got {v!r}")
     return float(v)
@@ -151,6 +155,11 @@ def _check_unpacked(fmu_path, fmu_bytes):
     if total > limits.FMU_MAX_UNPACKED:
         raise SpecError(f"{fmu_path}: its files unpack to {human(total)} ({total} bytes), more than the "
                         f"limit of {human(limits.FMU_MAX_UNPACKED)}")
+
+
+def _count(n):
+    """1,000,000 or, for a number too long to print, 'about 10^4000'."""
+    return f"{n:,}" if n < 10**15 else f"about 10^{len(str(n)) - 1}"
 
 
 def _planned_bytes(n_steps, n_inputs, runs, columns):
@@ -267,15 +276,15 @@ class Plan:
                 if isinstance(num, int) and not isinstance(num, bool) and num >= 1:
                     sizes.append((k, num))
             samples = math.prod(n for _, n in sizes)
-            where = ("design.parameters: a grid of " + " x ".join(f"{n:,} ({k})" for k, n in sizes)
-                     + f" = {samples:,} points")
+            where = ("design.parameters: a grid of " + " x ".join(f"{_count(n)} ({k})" for k, n in sizes)
+                     + f" = {_count(samples)} points")
         else:
             n = d.get("n")
             if isinstance(n, int) and not isinstance(n, bool) and n >= 1:
-                samples, where = n, f"design.n: {n:,} samples"
+                samples, where = n, f"design.n: {_count(n)} samples"
         runs = samples * n_in if samples is not None else 0
         if runs > limits.MAX_RUNS:
-            raise SpecError(f"{where} x {n_in} input{'s' if n_in != 1 else ''} = {runs:,} runs, more than the "
+            raise SpecError(f"{where} x {n_in} input{'s' if n_in != 1 else ''} = {_count(runs)} runs, more than the "
                             f"limit of {limits.MAX_RUNS:,} runs per sweep (docs/limits-sweep.md): split the "
                             "sweep into several (other seeds, or parts of the grid) with their own --out")
         m = raw.get("metrics") if isinstance(raw.get("metrics"), dict) else {}

@@ -627,3 +627,20 @@ def test_timeseries_merge_is_streamed_and_equals_the_sorted_union(tmp_path):
                             + [run_table(i, 700, 2.0) for i in new_ids])
     assert got.equals(want.sort_by([("run_id", "ascending"), ("time", "ascending")]))
     assert not (tmp_path / "timeseries.parquet.tmp").exists()
+
+
+@pytest.mark.parametrize("entry, value, message", [
+    ("n", "1" + "0" * 5000, "not a valid JSON spec: Exceeds the limit (4300 digits)"),
+    ("n", "1" + "0" * 4000, "design.n: about 10^4000 samples x 2 inputs = about 10^4000 runs, more than the limit"),
+    ("stop_time", "1" + "0" * 400, "simulation.stop_time: expected a finite number, got an integer of 401 digits"),
+    ("stop_time", "1e400", "simulation.stop_time: expected a finite number, got inf"),
+])
+def test_huge_numbers_in_a_spec_are_spec_errors(entry, value, message, fmu_path, tmp_path):
+    spec = spec40(fmu_path)
+    spec["design"]["n"] = 777777
+    spec["simulation"]["stop_time"] = 0.125
+    text = json.dumps(spec).replace({"n": "777777", "stop_time": "0.125"}[entry], value)
+    (tmp_path / "h.json").write_text(text)
+    with pytest.raises(SpecError) as e:
+        load_spec(tmp_path / "h.json")
+    assert message in str(e.value) and len(str(e.value)) < 600, str(e.value)[:300]
