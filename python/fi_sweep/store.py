@@ -126,6 +126,7 @@ class ResultStore:
                                     else "str" if pa.types.is_string(f.type) else "float")
         self.rows = {}
         self._closed = False
+        self._table, self._in_table, self._new = None, set(), []  # what results.parquet holds
         self._load()
         jpath = self.dir / JOURNAL
         _regular_or_absent(jpath, "the journal", limits.JOURNAL_MAX_BYTES)
@@ -361,6 +362,7 @@ class ResultStore:
         # in memory first: a Ctrl-C anywhere below still has the row in the final flush
         # (which empties the journal, so nothing may be in the journal that is not here)
         self.rows[row["run_id"]] = clean
+        self._new.append(row["run_id"])
         self._dirty = True
         return json.dumps({"identity": self.plan.identity, "row": clean}) + "\n"
 
@@ -370,16 +372,21 @@ class ResultStore:
         if not self._dirty and (self.dir / RESULTS).exists():
             return
         t0 = time.monotonic()
-        rows = [self.rows[i] for i in sorted(self.rows)]
-        table = pa.Table.from_pylist(rows, schema=self.schema)
-        del rows
+        new = set(self._new)
+        if self._table is not None and not new & self._in_table:
+            # only the rows since the last flush are converted (a sweep of 1e5 runs would
+            # otherwise spend most of the client's time converting the same rows again)
+            add = pa.Table.from_pylist([self.rows[i] for i in sorted(new)], schema=self.schema)
+            table = pa.concat_tables([self._table, add]).sort_by("run_id")
+        else:  # the first flush, or runs done again (--retry-failed): all rows
+            table = pa.Table.from_pylist([self.rows[i] for i in sorted(self.rows)], schema=self.schema)
+        self._table, self._in_table, self._new = table, set(self.rows), []
         try:
             _write_parquet(table, self.dir / RESULTS)
         except OSError as e:
             if limits.is_disk_full(e):
                 raise _disk_full(self.dir / RESULTS, e, "in the journal and the last results.parquet") from None
             raise
-        del table
         os.ftruncate(self._fd, 0)  # (O_APPEND: the next line goes to the new end)
         self._size = 0
         self._last_flush = time.monotonic()
