@@ -7,7 +7,6 @@ outside --out or read what the spec does not name (docs/limits-sweep.md)."""
 import json
 import os
 import pathlib
-import resource
 import shutil
 import subprocess
 import sys
