@@ -219,7 +219,7 @@ class ResultStore:
                     continue
                 try:
                     r = json.loads(line.decode("utf-8"))
-                except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+                except (ValueError, RecursionError) as e:  # (not UTF-8, not JSON, an int of > 4300 digits)
                     why = ("an incomplete last line (a sweep stopped while writing it)" if torn
                            else f"not a JSON line ({type(e).__name__}: {e})")
                     self._reject(JOURNAL, lineno, why, line)

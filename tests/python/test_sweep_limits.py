@@ -120,11 +120,14 @@ def _reproducers(plan, row3):
         "status None": {"identity": ident, "row": dict(row3, status=None)},
         "an extra field": {"identity": ident, "row": dict(row3, evil=1)},
         "not JSON": '{"identity": "' + ident + '", "row": {"run_id": 3, ',
+        "a huge integer": '{"identity": "' + ident + '", "row": {"run_id": 1' + "0" * 5000 + "}}",
+        "nested too deeply": '{"identity": "' + ident + '", "row": ' + "[" * 100000 + "]" * 100000 + "}",
     }
 
 
 REPRODUCERS = ["run_id a string", "row without fields", "run_id 99999", "a JSON list", "no row",
-               "a wrong parameter", "a metric as text", "status None", "an extra field", "not JSON"]
+               "a wrong parameter", "a metric as text", "status None", "an extra field", "not JSON",
+               "a huge integer", "nested too deeply"]
 
 
 @pytest.mark.parametrize("case", REPRODUCERS)
