@@ -70,13 +70,15 @@ def check_regular(path, what, limit, follow=True):
     return st
 
 
-def read_limited(path, what, limit):
+def read_limited(path, what, limit, nofollow=False):
     """The bytes of the regular file `path` (at most `limit`; LimitError otherwise). The
     file is opened without blocking (a FIFO that appears between the check and the open
     does not hang) and read up to limit + 1 bytes whatever its size claims (a file that
-    grows while read)."""
-    check_regular(path, what, limit)
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    grows while read). nofollow: `path` itself may not be a symbolic link (a path already
+    resolved and checked: a link put there since is not followed)."""
+    check_regular(path, what, limit, follow=not nofollow)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+                 | (getattr(os, "O_NOFOLLOW", 0) if nofollow else 0))
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):

@@ -544,7 +544,7 @@ class Plan:
             raise SpecError(f"{where}.path: the CSV file (columns t, x1, x2) is needed")
         path = self._inside(f"{where}.path", p)
         try:
-            raw = limits.read_limited(path, "the CSV file", limits.CSV_MAX_BYTES)
+            raw = limits.read_limited(path, "the CSV file", limits.CSV_MAX_BYTES, nofollow=True)
             text = raw.decode("utf-8-sig")  # (Excel's "CSV UTF-8" starts with a byte-order mark)
         except LimitError as e:
             raise SpecError(f"{where}: {e}") from None
