@@ -646,3 +646,10 @@ def test_huge_numbers_in_a_spec_are_spec_errors(entry, value, message, fmu_path,
     with pytest.raises(SpecError) as e:
         load_spec(tmp_path / "h.json")
     assert message in str(e.value) and len(str(e.value)) < 600, str(e.value)[:300]
+
+
+@pytest.mark.parametrize("example", sorted(p.name for p in (REPO / "examples" / "sweeps").iterdir()
+                                          if p.suffix in (".json", ".toml")))
+def test_the_shipped_examples_are_within_every_limit(example, fmu_path):
+    plan = load_spec(REPO / "examples" / "sweeps" / example, fmu=fmu_path)
+    assert 0 < len(plan.runs) <= limits.MAX_RUNS
