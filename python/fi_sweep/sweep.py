@@ -4,7 +4,7 @@
 per core (or attaches to an existing cluster by its scheduler address), ships this package
 and the FMU to the workers (an UploadFile plugin and `worker.FmuPlugin`: nothing assumes a
 shared filesystem), submits the runs that the output directory does not hold yet (a bounded
-window of tasks in flight, so a sweep of a million runs does not flood the scheduler),
+window of tasks in flight, so a sweep of many runs (up to limits.MAX_RUNS) does not flood the scheduler),
 stores each result as it arrives (`store.ResultStore`) and shows a progress bar (runs done,
 failed, rate, time left). A worker that dies costs only its runs in flight: the scheduler
 reruns them elsewhere. A run that fails inside the FMU is recorded as failed and the sweep
