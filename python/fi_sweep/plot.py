@@ -13,7 +13,8 @@ import unicodedata
 import numpy as np
 import pyarrow.parquet as pq
 
-from .store import RESULTS
+from .limits import is_disk_full
+from .store import RESULTS, StoreError
 
 
 def file_name(name, names=()):
@@ -107,10 +108,22 @@ def summary_plot(plan, out_dir, metrics=None):
             os.unlink(tmp)  # (a link there is removed, not followed)
         except FileNotFoundError:
             pass
-        with open(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644),
-                  "wb") as fh:
-            fig.savefig(fh, dpi=110, format="png")
-        os.replace(tmp, path)  # (replaces a link at that name, never writes through it)
+        try:
+            with open(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644),
+                      "wb") as fh:
+                fig.savefig(fh, dpi=110, format="png")
+            os.replace(tmp, path)  # (replaces a link at that name, never writes through it)
+        except OSError as e:
+            plt.close(fig)
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            if is_disk_full(e):
+                raise StoreError(f"no space left on the device of {path} ({e.strerror}): every result is in "
+                                 f"{out_dir / RESULTS}; free space and run the same command again for the "
+                                 "plot") from None
+            raise
         plt.close(fig)
         written.append(str(path))
     return written
