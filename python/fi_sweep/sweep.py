@@ -4,7 +4,7 @@
 per core (or attaches to an existing cluster by its scheduler address), ships this package
 and the FMU to the workers (an UploadFile plugin and `worker.FmuPlugin`: nothing assumes a
 shared filesystem), submits the runs that the output directory does not hold yet (a bounded
-window of tasks in flight, so a sweep of a million runs does not flood the scheduler),
+window of tasks in flight, so a sweep of many runs (up to limits.MAX_RUNS) does not flood the scheduler),
 stores each result as it arrives (`store.ResultStore`) and shows a progress bar (runs done,
 failed, rate, time left). A worker that dies costs only its runs in flight: the scheduler
 reruns them elsewhere. A run that fails inside the FMU is recorded as failed and the sweep
@@ -260,7 +260,7 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
     finally:  # also on Ctrl-C or an error: store what has arrived, stop what we started
         if bar is not None:
             bar.close()
-        store.close()
+        store_error = store.close(raise_error=False)  # (a full disk: raised once the cluster is closed)
         try:
             if client is not None and futures:
                 client.cancel(list(futures))
@@ -273,6 +273,8 @@ def run_sweep(plan, out_dir, scheduler=None, n_workers=None, progress=True, plot
                 cluster.close()
         except Exception:  # noqa: BLE001 - a cluster already gone (Ctrl-C reaches the workers too)
             pass
+        if store_error is not None:
+            raise store_error
     summary["wall_s"] = time.perf_counter() - t0
     summary["failed"] = sum(r["status"] != "ok" for r in store.rows.values())
     summary["figures"] = _finish(store, plan, out_dir, plot) if completed else []
