@@ -71,7 +71,7 @@ fn a_step_below_the_time_resolution_is_named_as_such() {
     let f = Fmu::new();
     f.init(1.0, None);
     assert_eq!(f.step(1.0, 1e-17), fmi2Error);
-    assert!(f.logged(&["communicationStepSize = 1e-17 s is below the resolution of the time t = 1e0 s (t + h rounds to t)"]), "{:?}", f.messages());
+    assert!(f.logged(&["communicationStepSize = 1e-17 s is below the resolution of the time t = 1e0 s (t + h does not pass the FMU's time 1e0)"]), "{:?}", f.messages());
     let g = Fmu::new();
     g.init(1e15, None);
     g.clear_log();

@@ -653,7 +653,8 @@ fn steps_that_cannot_be_taken_leave_the_instance_usable() {
 /// The two cases above give fmi2Error with the reason and leave the state as it was.
 #[test]
 fn steps_that_cannot_be_taken_are_argument_errors() {
-    for (t0, h, text) in [(1e-5, 5e-324, "must be finite and > 0"), (1e-5, 1e5, "design horizon")] {
+    // (a step below the time's resolution is named as such: issue "Nothing unbounded")
+    for (t0, h, text) in [(1e-5, 5e-324, "is below the resolution of the time"), (1e-5, 1e5, "design horizon")] {
         let f = Fmu::new();
         f.init(0.0, None);
         assert_eq!(f.step(0.0, 1e-5), fmi2OK);

@@ -158,7 +158,7 @@ struct Stats {
     steps_ok: u64,
     /// valid steps refused before any change, by reason: past the design horizon, a step
     /// too small to advance the time, inputs ramped so far that the forces would overflow
-    refused_steps: [u64; 3],
+    refused_steps: [u64; 5],
     /// steps on an instance running an edited state that the FMU refused (state unchanged)
     refused_mutated_steps: u64,
     deserialized_mutated_ok: u64,
@@ -193,8 +193,10 @@ const MAX_PRACTICAL_SUBSTEPS: u64 = 10_000_000;
 /// `do_step`): its cases stay about a second at most.
 const MAX_FUZZ_INTERNAL_STEPS: f64 = 1e6;
 
-/// Why the FMU refuses a step with valid arguments: the messages of the three cases.
-const STEP_REFUSALS: [&str; 3] = ["design horizon", "must be finite and > 0", "the forces would overflow"];
+/// Why the FMU refuses a step with valid arguments: the messages of the five cases (a step
+/// below the time's resolution and a step of more internal steps than one call takes are
+/// named as such since the issue "Nothing unbounded").
+const STEP_REFUSALS: [&str; 5] = ["design horizon", "must be finite and > 0", "the forces would overflow", "is below the resolution of the time", "per call"];
 
 struct Ctx {
     r: Rng,
@@ -1165,7 +1167,7 @@ impl Stats {
         self.deserialized_mutated_ok += s.deserialized_mutated_ok;
         self.deserialize_rejected += s.deserialize_rejected;
         self.steps_mutated += s.steps_mutated;
-        for i in 0..3 {
+        for i in 0..5 {
             self.refused_steps[i] += s.refused_steps[i];
         }
         for i in 0..2 {
@@ -1205,8 +1207,8 @@ fn random_call_sequences_through_the_c_api() {
         t0.elapsed().as_secs_f64(), seed0, slowest.0, slowest.1
     );
     eprintln!(
-        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time, {} with overflowing forces",
-        s.refused_steps[0], s.refused_steps[1], s.refused_steps[2]
+        "  valid steps refused (state unchanged): {} past the design horizon, {} too small to advance the time, {} with overflowing forces, {} below the time's resolution, {} of more internal steps than one call takes",
+        s.refused_steps[0], s.refused_steps[1], s.refused_steps[2], s.refused_steps[3], s.refused_steps[4]
     );
     eprintln!(
         "  edited payloads with a recomputed CRC: {} decoded, {} set into an instance ({} refused), {} DoSteps on them ({} refused)",

@@ -45,11 +45,11 @@ pub fn check_step(time: f64, stop_time: Option<f64>, t: f64, h: f64) -> FmiResul
             "communicationStepSize = {h:e} is not usable: allowed a finite step > 0"
         )));
     }
-    if time + h == time {
-        // a positive step that the time's resolution cannot represent
+    if !(t + h > time) {
+        // a positive step whose end the time's resolution cannot tell from the FMU's time
         return Err(arg_error(|| format!(
-            "communicationStepSize = {h:e} s is below the resolution of the time t = {time:e} s (t + h rounds to t): allowed steps of at least {:e} s at this time",
-            (time.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)
+            "communicationStepSize = {h:e} s is below the resolution of the time t = {t:e} s (t + h does not pass the FMU's time {time:e}): allowed steps of at least {:e} s at this time",
+            (t.abs() * f64::EPSILON).max(f64::MIN_POSITIVE)
         )));
     }
     if let Some(stop) = stop_time {

@@ -12,8 +12,7 @@
 //! - Everything here that dereferences a raw pointer or calls a C callback is an `unsafe fn`
 //!   with its contract under `# Safety`, and crate-private.
 //!
-//! No global mutable state: everything an instance needs lives in its [`Instance`] (the one
-//! process-wide setting is the panic hook of `report_panics_through_the_logger`, set once).
+//! No global mutable state: everything an instance needs lives in its [`Instance`].
 
 use super::logger::Logger;
 use super::error::{FmiError, FmiResult};
@@ -129,24 +128,6 @@ fn panic_text(p: &(dyn Any + Send)) -> String {
     } else {
         "unknown panic payload".into()
     }
-}
-
-/// Panics in this crate's code reach the host only through the FMU's logger
-/// ([`caught_panic`] logs their text), never as the standard library's default report on the
-/// host's stderr: the panic hook, installed once at the first fmi2Instantiate, stays silent
-/// for a panic located in this crate's sources (`src/...`) and passes every other panic to
-/// the hook it replaced. In the FMU's binary the hook belongs to the FMU's own copy of the
-/// standard library, so the host's hooks are untouched.
-fn report_panics_through_the_logger() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let previous = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !info.location().is_some_and(|l| l.file().starts_with("src/")) {
-                previous(info);
-            }
-        }));
-    });
 }
 
 /// Runs `body` so that no panic unwinds into C; a panic yields `fallback`.
@@ -326,7 +307,6 @@ pub(crate) unsafe fn instantiate(
     if cb.logger.is_none() {
         return std::ptr::null_mut();
     }
-    report_panics_through_the_logger();
     // SAFETY: NULL or NUL-terminated by the contract.
     let name = unsafe { text(name) }.unwrap_or_default();
     // SAFETY: the logger and its environment stay valid until fmi2FreeInstance (contract).
