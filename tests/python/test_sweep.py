@@ -419,7 +419,10 @@ def test_cluster_with_a_worker_killed_mid_sweep(dask_cluster, spec_path, serial_
     assert comparable(got).equals(comparable(serial_reference["table"]))
     by = got["worker"].to_pylist()
     n = f"{os.uname().nodename}:{late[0].pid}"
-    assert set(by) == {v, w, n}, by  # all three worked; after the kill not the victim
+    # the victim and the survivor worked; the late worker may have found every remaining task
+    # taken by the survivor already (batches: a race of the scheduler, not a loss), so it is
+    # allowed, not required
+    assert {v, w} <= set(by) <= {v, w, n}, by
     # (the victim was killed while the client stored one of its batches of 3 runs: the
     # rest of that batch had arrived with it; nothing of the victim after that batch)
     end_of_batch = -(-killed_at[0] // 3) * 3
