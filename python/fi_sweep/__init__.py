@@ -13,7 +13,7 @@ the command line (`fi_sweep.cli`); clusters are reached over TLS (`--scheduler t
 Every file the sweep reads has a size limit and must be a regular file, the sizes of a sweep
 (runs, steps, inputs, columns, planned memory) are checked before it plans, the journal is
 checked line by line on resume, and a full disk is an error that loses nothing journaled
-(`fi_sweep.limits`, docs/limits-sweep.md).
+(`fi_sweep.limits`, README, section Limits).
 
 The workers need only numpy and distributed: `fi_sweep.worker` imports nothing else at the
 top, and the sweep ships this package, the FMU and the compiled loop to them (no shared

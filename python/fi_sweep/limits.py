@@ -1,4 +1,4 @@
-"""The sweep's limits (docs/limits-sweep.md, README "Limits") and the bounded file reader.
+"""The sweep's limits (README, section Limits) and the bounded file reader.
 
 Every file the sweep reads has a size limit, and a file that is not a regular file (a
 FIFO, a device, a socket) is refused before it is opened for reading, so that neither

@@ -163,7 +163,7 @@ def _count(n):
 
 
 def _planned_bytes(n_steps, n_inputs, runs, columns):
-    """What the client holds for a plan, from the sizes alone (measured, README "Limits"):
+    """What the client holds for a plan, from the sizes alone (measured, README, section Limits):
     per input its value and two derivatives at n + 1 points (48 bytes a point) and the
     signal being built (48 bytes a point more, for one input at a time), and per run its
     entry in the plan, its row in the store and its share of the Parquet table being
@@ -285,7 +285,7 @@ class Plan:
         runs = samples * n_in if samples is not None else 0
         if runs > limits.MAX_RUNS:
             raise SpecError(f"{where} x {n_in} input{'s' if n_in != 1 else ''} = {_count(runs)} runs, more than the "
-                            f"limit of {limits.MAX_RUNS:,} runs per sweep (docs/limits-sweep.md): split the "
+                            f"limit of {limits.MAX_RUNS:,} runs per sweep (README, section Limits): split the "
                             "sweep into several (other seeds, or parts of the grid) with their own --out")
         m = raw.get("metrics") if isinstance(raw.get("metrics"), dict) else {}
 
@@ -306,7 +306,7 @@ class Plan:
             why = (f"simulation: {n_steps:,} steps x {n_in} inputs" if inputs_part > planned / 2
                    else f"{where} x {n_in} inputs = {runs:,} runs of {cols} metrics")
             raise SpecError(f"{why}: planned memory {human(planned)}, more than the limit of "
-                            f"{human(limits.MAX_PLAN_BYTES)} (docs/limits-sweep.md)")
+                            f"{human(limits.MAX_PLAN_BYTES)} (README, section Limits)")
         ts = raw.get("timeseries")
         if isinstance(ts, dict):
             every = ts.get("every", 1)
@@ -326,7 +326,7 @@ class Plan:
             raise SpecError("simulation: stop_time and step must be > 0")
         if stop / h > limits.MAX_STEPS + 0.5:
             raise SpecError(f"simulation: stop_time / step = {stop:g} / {h:g} = {stop / h:.4g} communication "
-                            f"steps per run, more than the limit of {limits.MAX_STEPS:,} (docs/limits-sweep.md)")
+                            f"steps per run, more than the limit of {limits.MAX_STEPS:,} (README, section Limits)")
         n = round(stop / h)
         if abs(n * h - stop) > 1e-9 * stop:
             raise SpecError(f"simulation: stop_time {stop} is not a whole number of steps {h}")

@@ -2,7 +2,7 @@
 file; the sizes of a sweep are checked before it plans; the journal is validated line by
 line on resume (the issue's reproducers); a full disk under --out (a small tmpfs) loses
 nothing journaled and the same command resumes; names and paths in a spec cannot write
-outside --out or read what the spec does not name (docs/limits-sweep.md)."""
+outside --out or read what the spec does not name (README, section Limits)."""
 
 import json
 import os
@@ -396,7 +396,7 @@ print(json.dumps({"runs": len(plan.runs), "done": n, "plan_s": t_plan, "close_s"
 def test_a_sweep_at_the_run_limit_stays_in_bounded_memory(fmu_path, tmp_path):
     """MAX_RUNS runs: planned, every row stored and journaled, results.parquet written,
     and read again on resume, in a fresh interpreter: the peak RSS (the bound the
-    limit gives, docs/limits-sweep.md)."""
+    limit gives, README, section Limits)."""
     spec = spec40(fmu_path)
     spec["design"]["n"] = limits.MAX_RUNS // 2
     del spec["timeseries"]
