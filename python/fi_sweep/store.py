@@ -28,6 +28,7 @@ cut back to its last whole batch, so every result journaled before stays, and th
 command resumes once there is space.
 """
 
+import contextlib
 import json
 import math
 import os
@@ -74,13 +75,15 @@ def _create(path):
     return os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | _CLOEXEC, 0o644), "wb")
 
 
-def _write_parquet(table, path, **kw):
-    """table -> path atomically (temporary file, fsync, rename); on an error the temporary
-    file is removed (a full disk gets its space back) and the error raised."""
+@contextlib.contextmanager
+def _atomic_file(path):
+    """A file to write `path` atomically: written to a temporary file, fsync'ed and renamed
+    into place; on an error the temporary file is removed (a full disk gets its space back)
+    and the error raised."""
     tmp = path.with_name(path.name + ".tmp")
     try:
         with _create(tmp) as fh:
-            pq.write_table(table, fh, **kw)
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -90,6 +93,12 @@ def _write_parquet(table, path, **kw):
         except OSError:
             pass
         raise
+
+
+def _write_parquet(table, path, **kw):
+    """table -> path atomically (`_atomic_file`)."""
+    with _atomic_file(path) as fh:
+        pq.write_table(table, fh, **kw)
 
 
 def _regular_or_absent(path, what, limit):
@@ -425,49 +434,38 @@ class ResultStore:
         old = pq.ParquetFile(ts_file) if _regular_or_absent(
             ts_file, "the time series file", limits.RESULTS_MAX_BYTES) else None
         schema = pq.read_schema(part_ids[0][1])
-        tmp = ts_file.with_name(ts_file.name + ".tmp")
         group = 1 << 20
-        try:
-            with _create(tmp) as fh:
-                with pq.ParquetWriter(fh, schema) as writer:
-                    pending, count = [], 0
+        with _atomic_file(ts_file) as fh:
+            with pq.ParquetWriter(fh, schema) as writer:
+                pending, count = [], 0
 
-                    def emit(t, last=False):
-                        nonlocal count
-                        if t is not None and t.num_rows:
-                            pending.append(t)
-                            count += t.num_rows
-                        if pending and (count >= group or last):
-                            writer.write_table(pa.concat_tables(pending), row_group_size=group)
-                            pending.clear()
-                            count = 0
+                def emit(t, last=False):
+                    nonlocal count
+                    if t is not None and t.num_rows:
+                        pending.append(t)
+                        count += t.num_rows
+                    if pending and (count >= group or last):
+                        writer.write_table(pa.concat_tables(pending), row_group_size=group)
+                        pending.clear()
+                        count = 0
 
-                    pi = 0
-                    for batch in (old.iter_batches(batch_size=1 << 16) if old is not None else ()):
-                        t = pa.Table.from_batches([batch]).cast(schema)
-                        t = t.filter(pc.invert(pc.is_in(t["run_id"], value_set=redone)))
-                        ids = t["run_id"].to_numpy()
-                        while pi < len(part_ids) and len(ids):
-                            k = int(np.searchsorted(ids, part_ids[pi][0]))
-                            if k == len(ids):
-                                break
-                            emit(t.slice(0, k))
-                            t, ids = t.slice(k), ids[k:]
-                            emit(pq.read_table(part_ids[pi][1]).cast(schema))
-                            pi += 1
-                        emit(t)
-                    for _, path in part_ids[pi:]:
-                        emit(pq.read_table(path).cast(schema))
-                    emit(None, last=True)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, ts_file)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+                pi = 0
+                for batch in (old.iter_batches(batch_size=1 << 16) if old is not None else ()):
+                    t = pa.Table.from_batches([batch]).cast(schema)
+                    t = t.filter(pc.invert(pc.is_in(t["run_id"], value_set=redone)))
+                    ids = t["run_id"].to_numpy()
+                    while pi < len(part_ids) and len(ids):
+                        k = int(np.searchsorted(ids, part_ids[pi][0]))
+                        if k == len(ids):
+                            break
+                        emit(t.slice(0, k))
+                        t, ids = t.slice(k), ids[k:]
+                        emit(pq.read_table(part_ids[pi][1]).cast(schema))
+                        pi += 1
+                    emit(t)
+                for _, path in part_ids[pi:]:
+                    emit(pq.read_table(path).cast(schema))
+                emit(None, last=True)
 
     def _merge_timeseries(self):
         parts_dir = self.dir / PARTS
