@@ -291,7 +291,14 @@ def test_journal_and_results_file_limits(finished, tmp_path, monkeypatch):
 # -- point 2: the sizes of a sweep, checked before it plans --------------------------------
 
 MEASURE = r'''
-import json, resource, sys, time
+import json, sys, time
+def peak_rss_mb():
+    # VmHWM: the peak of this process's own address space. Not getrusage's ru_maxrss:
+    # Linux keeps that across fork + exec, so a child of a 400 MB pytest reads 400 MB.
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
 sys.path.insert(0, sys.argv[1])
 from fi_sweep.spec import SpecError, load_spec
 t0 = time.perf_counter()
@@ -301,7 +308,7 @@ try:
 except SpecError as e:
     msg = str(e)
 print(json.dumps({"error": msg, "s": time.perf_counter() - t0,
-                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "rss_mb": peak_rss_mb()}))
 '''
 
 
@@ -361,14 +368,21 @@ def test_sizes_are_spec_errors_before_planning(change, message, fmu_path, tmp_pa
 
 
 AT_LIMIT = r'''
-import json, pathlib, resource, sys, time
+import json, pathlib, sys, time
+def peak_rss_mb():
+    # VmHWM: the peak of this process's own address space. Not getrusage's ru_maxrss:
+    # Linux keeps that across fork + exec, so a child of a 400 MB pytest reads 400 MB.
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
 sys.path.insert(0, sys.argv[1])
 from fi_sweep.spec import load_spec
 from fi_sweep.store import ResultStore
 t0 = time.perf_counter()
 plan = load_spec(sys.argv[2])
 t_plan = time.perf_counter() - t0
-rss_plan = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+rss_plan = peak_rss_mb()
 store = ResultStore(sys.argv[3], plan, report=lambda m: None)
 lines = []
 for r in plan.runs:  # every run's row (as a worker makes it), journaled in batches of 64
@@ -389,7 +403,7 @@ n = len(again.done_ids())
 t_resume = time.perf_counter() - t2
 print(json.dumps({"runs": len(plan.runs), "done": n, "plan_s": t_plan, "close_s": t_close,
                   "resume_s": t_resume, "rss_plan_mb": rss_plan,
-                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "rss_mb": peak_rss_mb()}))
 '''
 
 
