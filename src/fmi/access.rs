@@ -193,6 +193,36 @@ pub fn directional_derivative<M: ModelVariables>(m: &M, unknown: &[u32], known: 
     Ok(())
 }
 
+/// fmi3GetAdjointDerivative: `sensitivity[k] = sum_u seed[u] dF_u/du_k` over the unknowns
+/// (outputs) and knowns (inputs), the transposed product of [`directional_derivative`]'s
+/// Jacobian (the feedthrough, [`ModelVariables::feedthrough`]); the same checks, and every
+/// value finite before any is written.
+pub fn adjoint_derivative<M: ModelVariables>(m: &M, unknown: &[u32], known: &[u32], seed: &[f64], sensitivity: &mut [f64]) -> FmiResult<()> {
+    let rows = lookup(unknown, BaseType::Real)?;
+    if let Some(i) = rows.iter().find(|i| i.var.output().is_none()) {
+        return Err(FmiError::arg(format!("{} is not an output: the unknowns can be {}", i.name, OUTPUT_NAMES.join(", "))));
+    }
+    let cols = lookup(known, BaseType::Real)?;
+    if let Some(i) = cols.iter().find(|i| i.var.input().is_none()) {
+        return Err(FmiError::arg(format!("{} is not an input: the knowns can be {}", i.name, INPUT_NAMES.join(", "))));
+    }
+    if let Some(v) = seed.iter().find(|v| !v.is_finite()) {
+        return Err(FmiError::arg(format!("seed = {v} is not usable: allowed finite values")));
+    }
+    let j = m.feedthrough();
+    let value = |c: usize| -> f64 { rows.iter().zip(seed).map(|(r, &s)| j[r.var.output().expect("checked above")][c] * s).sum() };
+    if let Some(i) = cols.iter().find(|i| !value(i.var.input().expect("checked above")).is_finite()) {
+        return Err(FmiError::arg(format!(
+            "the adjoint derivative for {} is not finite for seed = {seed:?} (the seeds times the feedthrough overflow)",
+            i.name
+        )));
+    }
+    for (out, c) in sensitivity.iter_mut().zip(cols.iter()) {
+        *out = value(c.var.input().expect("checked above"));
+    }
+    Ok(())
+}
+
 /// fmi2GetRealOutputDerivatives: `d^k/dt^k` of outputs now, k = 1 ..=
 /// [`MAX_OUTPUT_DERIVATIVE_ORDER`] ([`ModelVariables::output_derivatives`]). Every reference
 /// and order is checked before anything is written.

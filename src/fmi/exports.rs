@@ -65,7 +65,7 @@ ffi_fn! {
 ffi_fn! {
     fn fmi2FreeInstance(c: fmi2Component) -> (), panic => (); {
         // SAFETY: FMI 2.0: `c` is NULL or a live component, not used after this call.
-        unsafe { instance::free_instance(c) }
+        unsafe { instance::free_instance(c, Func::FreeInstance) }
     }
 }
 
@@ -87,21 +87,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status in ExitInitializationMode |i| {
-        i.model.exit_initialization()?;
-        i.model.state = State::StepComplete;
-        i.logger.event(&format!("fmi2ExitInitializationMode: at rest in static equilibrium at t = {:e}", i.model.time));
-        for w in i.model.initialization_warnings() {
-            i.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &w);
-        }
-        if let Some(iso) = &i.model.isolator {
-            if iso.substeps() > 1 {
-                // not an error: every valid parameter set runs, but the cost per max_step grows
-                i.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &format!(
-                    "the mass integration needs internal steps of {:e} s: {} per max_step = {:e} s (stability: h omega_max <= 1)",
-                    iso.grid_step(), iso.substeps(), i.model.max_step
-                ));
-            }
-        }
+        i.exit_initialization(Func::ExitInitializationMode.name())?;
         Ok(fmi2OK)
     }
 }
@@ -195,9 +181,9 @@ ffi_fn! {
     fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in GetFMUstate |i| {
         let s = arg_mut!(s, "FMUstate pointer")?;
         if s.is_null() {
-            *s = new_snapshot(i.model.clone());
+            *s = new_snapshot(i.model.clone(), i.api);
         } else {
-            arg_state!(*s)?.model.clone_from(&i.model); // reuse, as FMI 2.0 allows (and its buffers)
+            i.own(arg_state!(*s)?)?.model.clone_from(&i.model); // reuse, as FMI 2.0 allows (and its buffers)
         }
         Ok(fmi2OK)
     }
@@ -205,7 +191,8 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status in SetFMUstate |i| {
-        i.restore(&arg_state!(s)?.model);
+        let snap = i.own(arg_state!(s)?)?;
+        i.restore(&snap.model);
         Ok(fmi2OK)
     }
 }
@@ -233,7 +220,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: size_t) -> fmi2Status in SerializeFMUstate |_| {
-        let b = instance::Instance::bytes_of(&arg_state!(s)?.model)?;
+        let b = instance::Instance::bytes_of(&arg_state!(s)?.model, super::state::Api::Fmi2)?;
         if size < b.len() {
             return Err(FmiError::arg(format!("buffer of {size} bytes is too small: the state needs {}", b.len())));
         }
@@ -243,13 +230,13 @@ ffi_fn! {
 }
 
 ffi_fn! {
-    fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: size_t, s: *mut fmi2FMUstate) -> fmi2Status in DeSerializeFMUstate |_| {
+    fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: size_t, s: *mut fmi2FMUstate) -> fmi2Status in DeSerializeFMUstate |i| {
         let s = arg_mut!(s, "FMUstate pointer")?;
         let m = snapshot::from_bytes(arg_slice!(bytes as *const u8, size, "serializedState")?).map_err(FmiError::arg)?;
         if s.is_null() {
-            *s = new_snapshot(m);
+            *s = new_snapshot(m, i.api);
         } else {
-            arg_state!(*s)?.model = m; // reuse a state of this FMU, like fmi2GetFMUstate
+            i.own(arg_state!(*s)?)?.model = m; // reuse a state of this FMU, like fmi2GetFMUstate
         }
         Ok(fmi2OK)
     }

@@ -18,8 +18,9 @@ use super::logger::Logger;
 use super::error::{FmiError, FmiResult};
 use super::model::Model;
 use super::snapshot::{self, Snapshot, SNAPSHOT_MAGIC};
-use super::state::{Func, State};
+use super::state::{Api, Func, Function, State};
 use super::types::*;
+use super::types3::{fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback};
 use super::vars::{GUID, MODEL_IDENTIFIER};
 use std::any::Any;
 use std::borrow::Cow;
@@ -32,9 +33,13 @@ pub const INSTANCE_MAGIC: u64 = 0x4652_4953_4f49_4e53;
 /// One FMU instance.
 pub struct Instance {
     magic: u64,
+    /// the C API it was created through; a function of the other API refuses it
+    pub api: Api,
     /// the importer's logger, with the instance name
     pub logger: Logger,
     pub model: Model,
+    /// FMI 3: the importer's intermediate-update callback and what it may do in it
+    pub intermediate: Option<super::intermediate::Callback>,
 }
 
 /// Defines an exported FMI function whose whole body runs inside [`guard`].
@@ -58,6 +63,16 @@ macro_rules! ffi_fn {
             // SAFETY: FMI 2.0's contract for every function on a component: `c` is NULL or a
             // live component of this FMU returned by fmi2Instantiate, used by one thread at a time.
             unsafe { $crate::fmi::instance::call($c, $crate::fmi::state::Func::$func, body) }
+        }
+    };
+    ($(#[$doc:meta])* fn $name:ident($c:ident: fmi3Instance $(, $arg:ident: $ty:ty)* $(,)?) -> fmi3Status in $func:ident |$i:tt| $body:block) => {
+        $(#[$doc])*
+        #[no_mangle]
+        pub unsafe extern "C" fn $name($c: fmi3Instance $(, $arg: $ty)*) -> fmi3Status {
+            let body = |$i: &mut $crate::fmi::instance::Instance| -> $crate::fmi::error::FmiResult<$crate::fmi::types::fmi2Status> { $body };
+            // SAFETY: FMI 3.0's contract for every function on an instance: NULL or a live
+            // instance of this FMU returned by fmi3InstantiateCoSimulation, one thread at a time.
+            unsafe { $crate::fmi::instance::call($c, $crate::fmi::state3::Func3::$func, body) }.into()
         }
     };
     ($(#[$doc:meta])* safe fn $name:ident() -> $ret:ty, panic => $default:expr; $body:block) => {
@@ -142,7 +157,40 @@ pub fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
 /// `c` is NULL or a pointer returned by [`instantiate`] and not yet freed, and no other
 /// reference to that instance is alive during the call (FMI 2.0: one thread at a time).
 #[inline(always)]
-pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
+pub(crate) unsafe fn call<F: Function>(c: fmi2Component, f: F, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
+    // SAFETY: the caller's contract
+    unsafe { enter(c, f, true, body) }
+}
+
+/// [`call`] without the state table: the FMU's own continuation of a call that passed it
+/// (fmi3DoStep between the intermediate-update callbacks, `intermediate.rs`).
+///
+/// # Safety
+/// As for [`call`].
+pub(crate) unsafe fn resume<F: Function>(c: fmi2Component, f: F, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
+    // SAFETY: the caller's contract
+    unsafe { enter(c, f, false, body) }
+}
+
+/// The time of a live instance, or None for anything else.
+///
+/// # Safety
+/// As for [`call`].
+pub(crate) unsafe fn time_of(c: fmi2Component) -> Option<f64> {
+    guard(None, || {
+        // SAFETY: the caller's contract: NULL (excluded by the caller) or a live instance,
+        // checked by its marker.
+        let inst = unsafe { &*(c as *const Instance) };
+        (inst.magic == INSTANCE_MAGIC).then_some(inst.model.time)
+    })
+}
+
+/// The boundary of [`call`] and [`resume`].
+///
+/// # Safety
+/// As for [`call`].
+#[inline(always)]
+unsafe fn enter<F: Function>(c: fmi2Component, f: F, check_state: bool, body: impl FnOnce(&mut Instance) -> FmiResult<fmi2Status>) -> fmi2Status {
     // one catch_unwind on the path every call takes; the rare paths are #[cold] functions
     let r = catch_unwind(AssertUnwindSafe(|| {
         if c.is_null() {
@@ -154,7 +202,10 @@ pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Inst
         if inst.magic != INSTANCE_MAGIC {
             return fmi2Status::fmi2Error;
         }
-        if !f.allowed_in(inst.model.state) {
+        if inst.api != F::API {
+            return other_api(inst, f);
+        }
+        if check_state && !f.allowed_in(inst.model.state) {
             return illegal_call(inst, f);
         }
         match body(inst) {
@@ -172,11 +223,22 @@ pub(crate) unsafe fn call(c: fmi2Component, f: Func, body: impl FnOnce(&mut Inst
     r.unwrap_or_else(|p| unsafe { caught_panic(c, f, p) })
 }
 
+/// An instance of one API passed to a function of the other: logged, fmi2Error, nothing changed.
+#[cold]
+fn other_api<F: Function>(inst: &mut Instance, f: F) -> fmi2Status {
+    let made_by = match inst.api {
+        Api::Fmi2 => "fmi2Instantiate",
+        Api::Fmi3 => "fmi3InstantiateCoSimulation",
+    };
+    inst.logger.error(&format!("{}: the instance was created by {made_by}: use the functions of that standard", f.name()));
+    fmi2Status::fmi2Error
+}
+
 /// A call outside the state table: logged, fmi2Error, the Error state (Fatal stays Fatal).
 #[cold]
-fn illegal_call(inst: &mut Instance, f: Func) -> fmi2Status {
+fn illegal_call<F: Function>(inst: &mut Instance, f: F) -> fmi2Status {
     let state = inst.model.state;
-    inst.logger.error(&format!("Illegal call sequence: {} not allowed in state {state}", f.name()));
+    inst.logger.error(&format!("Illegal call sequence: {} not allowed in state {}", f.name(), F::state_name(state)));
     if state != State::Fatal {
         inst.model.state = State::Error;
     }
@@ -185,14 +247,14 @@ fn illegal_call(inst: &mut Instance, f: Func) -> fmi2Status {
 
 /// The logAll trace of a successful call.
 #[cold]
-fn log_ok(inst: &Instance, f: Func) {
-    let msg = format!("{}: ok (state {}, t = {:e})", f.name(), inst.model.state, inst.model.time);
+fn log_ok<F: Function>(inst: &Instance, f: F) {
+    let msg = format!("{}: ok (state {}, t = {:e})", f.name(), F::state_name(inst.model.state), inst.model.time);
     inst.logger.log(fmi2Status::fmi2OK, "logAll", &msg);
 }
 
 /// An error returned by the body: logged; the Error state if the error says so.
 #[cold]
-fn rejected(inst: &mut Instance, f: Func, e: FmiError) -> fmi2Status {
+fn rejected<F: Function>(inst: &mut Instance, f: F, e: FmiError) -> fmi2Status {
     inst.logger.error(&format!("{}: {}", f.name(), e.msg));
     if e.enter_error_state {
         inst.model.state = State::Error;
@@ -205,7 +267,7 @@ fn rejected(inst: &mut Instance, f: Func, e: FmiError) -> fmi2Status {
 /// # Safety
 /// As for [`call`]; no reference to the instance is alive.
 #[cold]
-unsafe fn caught_panic(c: fmi2Component, f: Func, p: Box<dyn Any + Send>) -> fmi2Status {
+unsafe fn caught_panic<F: Function>(c: fmi2Component, f: F, p: Box<dyn Any + Send>) -> fmi2Status {
     guard(fmi2Status::fmi2Error, move || {
         let msg = panic_text(p.as_ref());
         drop(p);
@@ -216,7 +278,11 @@ unsafe fn caught_panic(c: fmi2Component, f: Func, p: Box<dyn Any + Send>) -> fmi
         let inst = unsafe { &mut *(c as *mut Instance) };
         if inst.magic == INSTANCE_MAGIC {
             inst.model.state = State::Error;
-            inst.logger.error(&format!("{}: internal error (caught panic: {msg}); fmi2Reset or fmi2SetFMUstate to go on", f.name()));
+            let (reset, set_state) = match F::API {
+                Api::Fmi2 => ("fmi2Reset", "fmi2SetFMUstate"),
+                Api::Fmi3 => ("fmi3Reset", "fmi3SetFMUState"),
+            };
+            inst.logger.error(&format!("{}: internal error (caught panic: {msg}); {reset} or {set_state} to go on", f.name()));
         }
         fmi2Status::fmi2Error
     })
@@ -331,8 +397,71 @@ pub(crate) unsafe fn instantiate(
     }
     logger.event(&format!("fmi2Instantiate: instance {name:?} of {MODEL_IDENTIFIER} created"));
     // the resource location is not needed: the FMU has no resources
-    let inst = Box::new(Instance { magic: INSTANCE_MAGIC, logger, model: Model::default() });
-    Box::into_raw(inst) as fmi2Component
+    Instance::boxed(Api::Fmi2, logger, None)
+}
+
+/// The arguments of fmi3InstantiateCoSimulation that decide what the instance does.
+pub(crate) struct Instantiate3 {
+    pub name: fmi2String,
+    pub token: fmi2String,
+    pub logging_on: bool,
+    pub event_mode_used: bool,
+    pub required: *const u32,
+    pub n_required: usize,
+    pub env: fmi3InstanceEnvironment,
+    pub log: fmi3LogMessageCallback,
+    pub intermediate: fmi3IntermediateUpdateCallback,
+}
+
+/// fmi3InstantiateCoSimulation. Returns NULL with a logged reason (where a logger exists) for
+/// an empty name, a wrong instantiation token, Event Mode (`hasEventMode = false`) or a
+/// required intermediate variable that is not an input or output.
+///
+/// # Safety
+/// Each pointer argument is NULL or valid as FMI 3.0 prescribes: strings NUL-terminated,
+/// `required` `n_required` value references, the callbacks callable with `env` until
+/// fmi3FreeInstance.
+pub(crate) unsafe fn instantiate3(a: Instantiate3) -> fmi2Component {
+    // SAFETY: NULL or NUL-terminated by the contract.
+    let name = unsafe { text(a.name) }.unwrap_or_default();
+    // SAFETY: the callback and its environment stay valid until fmi3FreeInstance (contract).
+    let logger = unsafe { Logger::new3(a.log, a.env, &name, a.logging_on) };
+    let reject = |msg: String| {
+        logger.error(&format!("fmi3InstantiateCoSimulation: {msg}"));
+        std::ptr::null_mut()
+    };
+    if name.trim().is_empty() {
+        return reject("instanceName is NULL or empty".into());
+    }
+    // SAFETY: NULL or NUL-terminated by the contract.
+    match unsafe { text(a.token) } {
+        Some(g) if g == GUID => {}
+        Some(g) => return reject(format!("wrong instantiationToken {g:?}: this binary implements {GUID}")),
+        None => return reject(format!("instantiationToken is NULL: this binary implements {GUID}")),
+    }
+    if a.event_mode_used {
+        return reject("eventModeUsed = true, but the FMU has no Event Mode (hasEventMode = false): instantiate with eventModeUsed = false".into());
+    }
+    // SAFETY: `n_required` valid value references by the contract.
+    let required = match unsafe { slice(a.required, a.n_required, "requiredIntermediateVariables") } {
+        Ok(r) => r,
+        Err(e) => return reject(e.msg),
+    };
+    if let Some(vr) = required.iter().find(|&&vr| super::vars::input_of_vr(vr).is_none() && super::vars::output_of_vr(vr).is_none()) {
+        return reject(format!("requiredIntermediateVariables: value reference {vr} is not an input or output (intermediateUpdate = true)"));
+    }
+    let intermediate = a.intermediate.map(|f| super::intermediate::Callback {
+        f,
+        env: a.env,
+        set_requested: false,
+        get_allowed: false,
+        calls: 0,
+    });
+    logger.event(&format!(
+        "fmi3InstantiateCoSimulation: instance {name:?} of {MODEL_IDENTIFIER} created ({} intermediate update)",
+        if intermediate.is_some() { "with" } else { "without" }
+    ));
+    Instance::boxed(Api::Fmi3, logger, intermediate)
 }
 
 /// fmi2FreeInstance: frees the instance if the call is allowed in its state.
@@ -340,11 +469,11 @@ pub(crate) unsafe fn instantiate(
 /// # Safety
 /// `c` is NULL or a live component (as for [`call`]); after an fmi2OK from the state check
 /// the importer does not use it again.
-pub(crate) unsafe fn free_instance(c: fmi2Component) {
+pub(crate) unsafe fn free_instance<F: Function>(c: fmi2Component, f: F) {
     // SAFETY: the caller's contract is `call`'s.
     let st = unsafe {
-        call(c, Func::FreeInstance, |i| {
-            i.logger.event("fmi2FreeInstance");
+        call(c, f, |i| {
+            i.logger.event(f.name());
             Ok(fmi2Status::fmi2OK)
         })
     };
@@ -379,8 +508,8 @@ pub(crate) unsafe fn snapshot<'a>(s: fmi2FMUstate) -> FmiResult<&'a mut Snapshot
 }
 
 /// A new boxed snapshot as an `fmi2FMUstate`.
-pub(crate) fn new_snapshot(model: Model) -> fmi2FMUstate {
-    Box::into_raw(Box::new(Snapshot { magic: SNAPSHOT_MAGIC, model })) as fmi2FMUstate
+pub(crate) fn new_snapshot(model: Model, api: Api) -> fmi2FMUstate {
+    Box::into_raw(Box::new(Snapshot { magic: SNAPSHOT_MAGIC, api, model })) as fmi2FMUstate
 }
 
 /// Frees a snapshot.
@@ -396,6 +525,33 @@ pub(crate) unsafe fn free_snapshot(s: fmi2FMUstate) {
 }
 
 impl Instance {
+    /// A new instance on the heap, as the importer's handle.
+    pub(crate) fn boxed(api: Api, logger: Logger, intermediate: Option<super::intermediate::Callback>) -> fmi2Component {
+        let inst = Box::new(Instance { magic: INSTANCE_MAGIC, api, logger, model: Model::default(), intermediate });
+        Box::into_raw(inst) as fmi2Component
+    }
+
+    /// fmi2/fmi3ExitInitializationMode (`name`): the isolator built in static equilibrium,
+    /// Step Mode (FMI 2: StepComplete), the warnings of the settings logged.
+    pub fn exit_initialization(&mut self, name: &str) -> FmiResult<()> {
+        self.model.exit_initialization()?;
+        self.model.state = State::StepComplete;
+        self.logger.event(&format!("{name}: at rest in static equilibrium at t = {:e}", self.model.time));
+        for w in self.model.initialization_warnings() {
+            self.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &w);
+        }
+        if let Some(iso) = &self.model.isolator {
+            if iso.substeps() > 1 {
+                // not an error: every valid parameter set runs, but the cost per max_step grows
+                self.logger.log(fmi2Status::fmi2Warning, "logStatusWarning", &format!(
+                    "the mass integration needs internal steps of {:e} s: {} per max_step = {:e} s (stability: h omega_max <= 1)",
+                    iso.grid_step(), iso.substeps(), self.model.max_step
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// fmi2Reset: start values, time and state as after fmi2Instantiate (logging settings kept).
     pub fn reset(&mut self) {
         self.model = Model::default();
@@ -411,8 +567,20 @@ impl Instance {
     }
 
     /// Serialized bytes of a model part.
-    pub fn bytes_of(m: &Model) -> FmiResult<Vec<u8>> {
-        snapshot::to_bytes(m).map_err(FmiError::arg)
+    pub fn bytes_of(m: &Model, api: Api) -> FmiResult<Vec<u8>> {
+        snapshot::to_bytes_for(m, api).map_err(FmiError::arg)
+    }
+
+    /// A snapshot of this instance's API (an FMI 2 state is refused by an FMI 3 instance and
+    /// the reverse).
+    pub fn own<'a>(&self, snap: &'a mut Snapshot) -> FmiResult<&'a mut Snapshot> {
+        if snap.api != self.api {
+            return Err(FmiError::arg(format!(
+                "the FMU state was made by an {:?} instance; this instance speaks {:?}: states do not cross between FMI 2 and FMI 3",
+                snap.api, self.api
+            )));
+        }
+        Ok(snap)
     }
 
     /// The answer of the five fmi2Get*Status functions: `answer` where the status kind
@@ -480,6 +648,6 @@ mod tests {
         assert!(log.iter().any(|m| m.contains("fmi2SetupExperiment: internal error (caught panic: boom)")), "{log:?}");
         // an error state still allows fmi2FreeInstance
         // SAFETY: as above; not used afterwards
-        unsafe { free_instance(c) };
+        unsafe { free_instance(c, Func::FreeInstance) };
     }
 }

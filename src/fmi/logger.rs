@@ -6,6 +6,7 @@
 //! stepping loop makes on every successful call ([`Logger::log_all`]) is one bit test.
 
 use super::types::*;
+use super::types3::fmi3LogMessageCallback;
 use super::vars::LOG_CATEGORIES;
 use std::ffi::CString;
 
@@ -42,10 +43,22 @@ const LOG_ALL: u32 = bit("logAll");
 const _: () = assert!(LOG_ALL != 0, "logAll is not declared in LogCategories");
 const ALL_CATEGORIES: u32 = if LOG_CATEGORIES.len() == 32 { u32::MAX } else { (1 << LOG_CATEGORIES.len()) - 1 };
 
+/// The importer's logging callback, in its standard's type.
+#[derive(Clone, Copy)]
+enum Callback {
+    Fmi2(fmi2CallbackLogger),
+    Fmi3(fmi3LogMessageCallback),
+}
+
+/// `s` as a C string for FMI 3 (NULs dropped, nothing escaped).
+fn plain_text(s: &str) -> CString {
+    CString::new(s.replace('\0', "")).unwrap_or_default()
+}
+
 /// Per-instance logger: the callback, the importer's environment pointer, the instance name
 /// and the enabled categories.
 pub struct Logger {
-    callback: fmi2CallbackLogger,
+    callback: Callback,
     env: fmi2ComponentEnvironment,
     name: CString,
     enabled: u32,
@@ -71,7 +84,17 @@ impl Logger {
     /// with `env` for the whole life of the logger (the importer's promise for the callbacks
     /// it passes to fmi2Instantiate).
     pub(crate) unsafe fn new(callback: fmi2CallbackLogger, env: fmi2ComponentEnvironment, name: &str, on: bool) -> Self {
-        Logger { callback, env, name: c_text(name), enabled: if on { ALL_CATEGORIES } else { 0 } }
+        Logger { callback: Callback::Fmi2(callback), env, name: c_text(name), enabled: if on { ALL_CATEGORIES } else { 0 } }
+    }
+
+    /// A logger that sends to FMI 3.0's `logMessage` callback (if any) with `env`.
+    ///
+    /// # Safety
+    /// `callback` is None or a function of the `fmi3LogMessageCallback` type that stays
+    /// callable with `env` for the whole life of the logger (FMI 3.0's promise for the
+    /// callbacks passed to fmi3InstantiateCoSimulation).
+    pub(crate) unsafe fn new3(callback: fmi3LogMessageCallback, env: fmi2ComponentEnvironment, name: &str, on: bool) -> Self {
+        Logger { callback: Callback::Fmi3(callback), env, name: c_text(name), enabled: if on { ALL_CATEGORIES } else { 0 } }
     }
 
     fn index(cat: &str) -> Option<usize> {
@@ -120,7 +143,16 @@ impl Logger {
 
     /// Sends `msg` unconditionally.
     pub fn send(&self, status: fmi2Status, cat: &str, msg: &str) {
-        if let Some(cb) = self.callback {
+        if let Callback::Fmi3(Some(cb)) = self.callback {
+            // FMI 3's message is plain text (no printf format: '%' stays as it is)
+            let cat = plain_text(cat);
+            let msg = plain_text(msg);
+            // SAFETY: `new3`'s contract: the importer's logMessage, callable with its
+            // environment pointer; both strings are NUL-terminated and outlive the call.
+            unsafe { cb(self.env, status.into(), cat.as_ptr(), msg.as_ptr()) };
+            return;
+        }
+        if let Callback::Fmi2(Some(cb)) = self.callback {
             let cat = c_text(cat);
             let msg = c_text(msg);
             // SAFETY: `new`'s contract: the callback is the importer's logger, callable with

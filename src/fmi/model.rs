@@ -139,6 +139,11 @@ impl Model {
         access::directional_derivative(self, unknown, known, dv_known, dv_unknown)
     }
 
+    /// fmi3GetAdjointDerivative ([`access::adjoint_derivative`]).
+    pub fn adjoint_derivative(&self, unknown: &[u32], known: &[u32], seed: &[f64], sensitivity: &mut [f64]) -> FmiResult<()> {
+        access::adjoint_derivative(self, unknown, known, seed, sensitivity)
+    }
+
     /// fmi2GetRealOutputDerivatives ([`access::output_derivatives`]): orders 1 and 2, with
     /// the inputs as set now and the slopes set since the last step
     /// ([`Isolator::output_derivatives_with_slopes`]).
@@ -200,13 +205,20 @@ impl Model {
         Ok(())
     }
 
+    /// The checks of [`Model::do_step`] without the step (fmi3DoStep with intermediate
+    /// update checks the whole communication step before its first piece).
+    pub fn check_step(&self, t: f64, h: f64) -> FmiResult<()> {
+        cosim::check_step(self.time, self.stop_time, t, h)?;
+        self.check_horizon(h)
+    }
+
     /// Checks a restored state (from bytes) for values a live instance can hold: the FMI
     /// state consistent with the isolator's existence, every number finite, times ordered,
     /// the input samples in order, and the isolator against everything the FMI layer keeps
     /// beside it ([`Model::check_isolator`]).
     pub fn check_restored(&self) -> Result<(), String> {
         match self.state {
-            State::StartAndEnd | State::Fatal | State::StepInProgress => {
+            State::StartAndEnd | State::Fatal | State::StepInProgress | State::IntermediateUpdate => {
                 return Err(format!("state {} cannot be restored", self.state))
             }
             State::Instantiated | State::InitializationMode => {

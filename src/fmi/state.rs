@@ -23,10 +23,14 @@ pub enum State {
     Terminated = 1 << 7,
     Error = 1 << 8,
     Fatal = 1 << 9,
+    /// FMI 3.0 only: Intermediate Update Mode, entered by the FMU itself while it calls the
+    /// importer's intermediate-update callback within fmi3DoStep (`state3.rs`); never held
+    /// by an FMI 2 instance or saved in an FMU state.
+    IntermediateUpdate = 1 << 10,
 }
 
 impl State {
-    /// All states, for tests and tables.
+    /// All FMI 2.0 states, for tests and tables.
     pub const ALL: [State; 10] = [
         State::StartAndEnd,
         State::Instantiated,
@@ -135,6 +139,53 @@ impl Func {
     /// Whether the function may be called in `state`.
     pub const fn allowed_in(self, state: State) -> bool {
         self.allowed() & state.bit() != 0
+    }
+}
+
+/// Which standard's C API an instance was created through (`fmi2Instantiate` or
+/// `fmi3InstantiateCoSimulation`): its functions, state names and FMU-state format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Api {
+    Fmi2,
+    Fmi3,
+}
+
+/// A function of one of the state tables (FMI 2.0: [`Func`], FMI 3.0:
+/// [`Func3`](super::state3::Func3)), as the boundary ([`super::instance::call`]) uses it.
+pub trait Function: Copy {
+    /// The API the function belongs to (an instance of the other API is refused).
+    const API: Api;
+    /// The C name, e.g. "fmi2DoStep".
+    fn name(self) -> &'static str;
+    /// Whether the function may be called in `state`.
+    fn allowed_in(self, state: State) -> bool;
+    /// The state's name in this standard's words.
+    fn state_name(state: State) -> &'static str;
+}
+
+impl Function for Func {
+    const API: Api = Api::Fmi2;
+    fn name(self) -> &'static str {
+        Func::name(self)
+    }
+    #[inline(always)]
+    fn allowed_in(self, state: State) -> bool {
+        Func::allowed_in(self, state)
+    }
+    fn state_name(state: State) -> &'static str {
+        match state {
+            StartAndEnd => "StartAndEnd",
+            Instantiated => "Instantiated",
+            InitializationMode => "InitializationMode",
+            StepComplete => "StepComplete",
+            StepInProgress => "StepInProgress",
+            StepFailed => "StepFailed",
+            StepCanceled => "StepCanceled",
+            Terminated => "Terminated",
+            Error => "Error",
+            Fatal => "Fatal",
+            IntermediateUpdate => "IntermediateUpdate",
+        }
     }
 }
 
