@@ -43,6 +43,14 @@ fn check_intermediate(i: &Instance, vrs: &[u32], set: bool) -> FmiResult<()> {
     if i.model.state != State::IntermediateUpdate {
         return Ok(());
     }
+    let allowed = i.intermediate.as_ref().is_some_and(|cb| if set { cb.set_requested } else { cb.get_allowed });
+    if !allowed && !vrs.is_empty() {
+        return Err(FmiError::arg(if set {
+            "this intermediate update did not request inputs (intermediateVariableSetRequested = false)"
+        } else {
+            "this intermediate update allows no fmi3Get (intermediateVariableGetAllowed = false: the FMU asks for the inputs at a node it has not solved yet)"
+        }));
+    }
     for &vr in vrs {
         let ok = input_of_vr(vr).is_some() || (!set && output_of_vr(vr).is_some());
         if !ok {
@@ -224,6 +232,11 @@ ffi_fn! {
         }
         check_intermediate(i, vrs, true)?;
         i.model.set_reals(vrs, arg_slice!(v, n, "values")?)?;
+        if let (State::IntermediateUpdate, Some(cb)) = (i.model.state, i.intermediate.as_mut()) {
+            for &r in vrs {
+                cb.inputs_set[input_of_vr(r).expect("checked: inputs only")] = true;
+            }
+        }
         Ok(fmi2OK)
     }
 }

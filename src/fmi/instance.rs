@@ -456,6 +456,8 @@ pub(crate) unsafe fn instantiate3(a: Instantiate3) -> fmi2Component {
         set_requested: false,
         get_allowed: false,
         calls: 0,
+        start_inputs: [0.0; super::vars::N_INPUTS],
+        inputs_set: [false; super::vars::N_INPUTS],
     });
     logger.event(&format!(
         "fmi3InstantiateCoSimulation: instance {name:?} of {MODEL_IDENTIFIER} created ({} intermediate update)",

@@ -5,27 +5,33 @@
 //! `input_extrapolation` says (FMI 3 has no input derivatives).
 //!
 //! With the importer's `intermediateUpdate` callback the step runs node by node of the
-//! stepper's grid (`t0 + j h`, h = max_step or the stability sub-step): the model steps to
-//! the next node inside (t, t + H), then the FMU enters Intermediate Update Mode and calls
-//! the importer back with `intermediateUpdateTime` = that node, `intermediateVariableSetRequested
-//! = intermediateVariableGetAllowed = intermediateStepFinished = true` and `canReturnEarly =
-//! false`. The inputs the importer sets in the call are the samples at the node, exactly as
-//! if the node were a communication point of an FMI 2 master (the level at the node is
-//! re-solved with them, and the inputs over the next piece are continued from them); inputs
-//! it does not set keep their continuation. The last piece ends at t + H, whose inputs the
-//! importer sets before the next fmi3DoStep, as usual.
+//! stepper's grid (`t0 + j h`, h = max_step or the stability sub-step), and the last piece
+//! to t + H. Before it solves a piece the FMU enters Intermediate Update Mode and calls the
+//! importer back for the inputs at the piece's end, as an implicit internal solver would:
+//! `intermediateUpdateTime` = the node (t < node <= t + H), `intermediateVariableSetRequested
+//! = true`, `intermediateVariableGetAllowed = false` and `intermediateStepFinished = false`
+//! (the step to the node is being computed), `canReturnEarly = false`. The inputs over the
+//! piece are then the chord from the inputs at its start to the values the importer set,
+//! exactly what an FMI 2 master gives with fmi2SetRealInputDerivatives (slope = chord) and
+//! the next sample; so a step of any size H is as accurate as FMI 2 at H = max_step with
+//! such derivatives. An input the importer does not set keeps its continuation (the slope of
+//! its last chord, or `input_extrapolation` before it was ever set; with
+//! `input_extrapolation = 0` the value set last remains, FMI 3.0's default rule). The inputs
+//! the importer sets at t + H after fmi3DoStep returns are taken as the samples there, as
+//! usual (the same values as in the last callback change nothing).
 //!
 //! No reference to the instance is alive while the callback runs: the importer calls back
 //! into the instance (fmi3SetFloat64, fmi3GetFloat64) from it, and each of those calls goes
 //! through the boundary ([`call`]) on its own.
 
 use super::cosim::time_tol;
-use super::error::FmiError;
+use super::error::{FmiError, FmiResult};
 use super::instance::{call, resume, Instance};
 use super::state::State;
 use super::state3::Func3;
 use super::types::{fmi2Component, fmi2Status};
 use super::types3::*;
+use super::vars::{input_of_vr, INPUTS, N_INPUTS};
 
 /// The importer's intermediate-update callback and what it may do while it runs.
 pub struct Callback {
@@ -37,6 +43,10 @@ pub struct Callback {
     pub get_allowed: bool,
     /// callbacks made since the instance was created (a test's and a benchmark's figure)
     pub calls: u64,
+    /// the inputs at the start of the current piece, and which inputs the importer set in
+    /// the current callback (fmi3SetFloat64 marks them)
+    pub start_inputs: [f64; N_INPUTS],
+    pub inputs_set: [bool; N_INPUTS],
 }
 
 // SAFETY: the callback and its environment are the importer's; FMI 3.0 lets an instance be
@@ -95,60 +105,76 @@ pub(crate) unsafe fn do_step(c: fmi2Component, t: f64, h: f64, report: StepRepor
     finish(c, st, report)
 }
 
-/// The pieces of a step to `end` with a callback at each node between them.
+/// The pieces of a step to `end`, each from a node to the next (or to `end`), with a
+/// callback for the inputs at the piece's end before it is solved.
 ///
 /// # Safety
 /// As for [`do_step`].
 unsafe fn intermediate_steps(c: fmi2Component, end: f64) -> fmi2Status {
     loop {
-        let mut node = None;
+        let mut piece = None;
         // SAFETY: the caller's contract (the state was checked by do_step; the instance is
         // in Step Mode between the pieces).
         let st = unsafe {
             resume(c, Func3::DoStep, |i| {
                 let now = i.model.time;
-                match next_node(i, now, end) {
-                    Some(n) => {
-                        i.model.do_step(now, n - now)?;
-                        let cb = i.intermediate.as_mut().expect("checked by do_step");
-                        (cb.set_requested, cb.get_allowed) = (true, true);
-                        cb.calls += 1;
-                        i.model.state = State::IntermediateUpdate;
-                        node = Some((i.model.time, cb.f, cb.env));
-                    }
-                    None => i.model.do_step(now, end - now)?,
-                }
+                let next = next_node(i, now, end).unwrap_or(end);
+                let x = i.model.x;
+                let cb = i.intermediate.as_mut().expect("checked by do_step");
+                (cb.set_requested, cb.get_allowed, cb.inputs_set, cb.start_inputs) = (true, false, [false; N_INPUTS], x);
+                cb.calls += 1;
+                i.model.state = State::IntermediateUpdate;
+                piece = Some((now, next, cb.f, cb.env));
                 Ok(fmi2Status::fmi2OK)
             })
         };
-        let Some((time, f, env)) = node else { return st };
+        let Some((now, next, f, env)) = piece else { return st };
         if st != fmi2Status::fmi2OK {
             return st;
         }
-        let (mut early, mut early_time) = (false, time);
+        let (mut early, mut early_time) = (false, next);
         // SAFETY: the importer's callback with its environment (fmi3InstantiateCoSimulation's
-        // contract); no reference to the instance is alive during the call.
-        unsafe { f(env, time, true, true, true, false, &mut early, &mut early_time) };
+        // contract); no reference to the instance is alive during the call. The FMU is about
+        // to solve the node `next`: the step to it is not finished, nothing to get yet.
+        unsafe { f(env, next, true, false, false, false, &mut early, &mut early_time) };
         // SAFETY: as above; the callback has returned.
-        let st = unsafe {
-            resume(c, Func3::DoStep, |i| {
-                let cb = i.intermediate.as_mut().expect("checked by do_step");
-                (cb.set_requested, cb.get_allowed) = (false, false);
-                match i.model.state {
-                    State::IntermediateUpdate => {
-                        i.model.state = State::StepComplete;
-                        Ok(fmi2Status::fmi2OK)
-                    }
-                    s => Err(FmiError::arg(format!(
-                        "a call of the importer during the intermediate update at t = {time:e} s failed (state {s:?}): the step stops there"
-                    ))),
-                }
-            })
-        };
-        if st != fmi2Status::fmi2OK {
+        let st = unsafe { resume(c, Func3::DoStep, |i| solve_piece(i, now, next)) };
+        if st != fmi2Status::fmi2OK || next == end {
             return st;
         }
     }
+}
+
+/// After the callback for `next`: the inputs the importer set are the samples at `next`;
+/// the piece from `now` runs along the chord from the inputs at `now` to them (an input the
+/// importer did not set keeps its continuation: the last chord's slope, or
+/// `input_extrapolation` before any), then the samples are set at `next` as a master would.
+fn solve_piece(i: &mut Instance, now: f64, next: f64) -> FmiResult<fmi2Status> {
+    let cb = i.intermediate.as_mut().expect("checked by do_step");
+    (cb.set_requested, cb.get_allowed) = (false, false);
+    let (set, x0) = (cb.inputs_set, cb.start_inputs);
+    if i.model.state != State::IntermediateUpdate {
+        return Err(FmiError::arg(format!(
+            "a call of the importer during the intermediate update for t = {next:e} s failed (state {:?}): the step stops at t = {now:e} s",
+            i.model.state
+        )));
+    }
+    i.model.state = State::StepComplete;
+    let x1 = i.model.x;
+    i.model.x = x0;
+    let (mut vrs, mut slopes, mut n) = ([0u32; N_INPUTS], [0.0; N_INPUTS], 0);
+    for k in (0..N_INPUTS).filter(|&k| set[k]) {
+        (vrs[n], slopes[n]) = (INPUTS[k].info().vr, (x1[k] - x0[k]) / (next - now));
+        n += 1;
+    }
+    i.model.set_input_derivatives(&vrs[..n], &[1; N_INPUTS][..n], &slopes[..n])?;
+    i.model.do_step(now, next - now)?;
+    let mut values = [0.0; N_INPUTS];
+    for (v, &vr) in values.iter_mut().zip(&vrs[..n]) {
+        *v = x1[input_of_vr(vr).expect("an input")];
+    }
+    i.model.set_reals(&vrs[..n], &values[..n])?;
+    Ok(fmi2Status::fmi2OK)
 }
 
 /// Writes fmi3DoStep's report: no events, no termination request, no early return, the time
