@@ -145,6 +145,54 @@ fn panic_text(p: &(dyn Any + Send)) -> String {
     }
 }
 
+thread_local! {
+    /// Where the last panic on this thread happened (set by [`quiet_hook`], read by the
+    /// boundary's log message); a const thread-local: no allocation.
+    static PANIC_AT: std::cell::Cell<Option<PanicAt>> = const { std::cell::Cell::new(None) };
+}
+
+/// A panic's file (its first 160 bytes) and line, stored without allocating.
+#[derive(Clone, Copy)]
+struct PanicAt {
+    file: [u8; 160],
+    len: usize,
+    line: u32,
+}
+
+impl PanicAt {
+    fn new(file: &str, line: u32) -> Self {
+        let mut p = PanicAt { file: [0; 160], len: file.len().min(160), line };
+        p.file[..p.len].copy_from_slice(&file.as_bytes()[..p.len]);
+        p
+    }
+    fn text(&self) -> String {
+        format!("{}:{}", String::from_utf8_lossy(&self.file[..self.len]), self.line)
+    }
+}
+
+/// The panic hook of the FMU (issue 25): a panic inside the library is caught at the C
+/// boundary and reported through the importer's logger, so nothing is printed to the
+/// host's stderr; its location is kept for that message. Panics of this crate's own tests,
+/// benches and examples are printed as the default hook would. A plain `fn` (a zero-sized
+/// hook: installing it allocates nothing, so leak checkers see nothing left behind).
+fn quiet_hook(info: &std::panic::PanicHookInfo<'_>) {
+    let at = info.location().map(|l| (l.file(), l.line()));
+    PANIC_AT.with(|p| p.set(at.map(|(f, l)| PanicAt::new(f, l))));
+    if let Some((file, line)) = at {
+        if ["tests/", "benches/", "examples/"].iter().any(|d| file.starts_with(d)) {
+            let payload = info.payload();
+            let msg = payload.downcast_ref::<&str>().copied().or_else(|| payload.downcast_ref::<String>().map(String::as_str));
+            eprintln!("panicked at {file}:{line}:\n{}", msg.unwrap_or("(non-text payload)"));
+        }
+    }
+}
+
+/// Installs [`quiet_hook`] once per process (at the first instantiation).
+fn install_quiet_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| std::panic::set_hook(Box::new(quiet_hook)));
+}
+
 /// Runs `body` so that no panic unwinds into C; a panic yields `fallback`.
 pub fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
@@ -269,8 +317,11 @@ fn rejected<F: Function>(inst: &mut Instance, f: F, e: FmiError) -> fmi2Status {
 #[cold]
 unsafe fn caught_panic<F: Function>(c: fmi2Component, f: F, p: Box<dyn Any + Send>) -> fmi2Status {
     guard(fmi2Status::fmi2Error, move || {
-        let msg = panic_text(p.as_ref());
+        let mut msg = panic_text(p.as_ref());
         drop(p);
+        if let Some(at) = PANIC_AT.with(|a| a.take()) {
+            msg = format!("{msg}, at {}", at.text());
+        }
         if c.is_null() {
             return fmi2Status::fmi2Error;
         }
@@ -286,6 +337,19 @@ unsafe fn caught_panic<F: Function>(c: fmi2Component, f: F, p: Box<dyn Any + Sen
         }
         fmi2Status::fmi2Error
     })
+}
+
+/// A panic inside the library, through the boundary of an FMI 2 call on `c`, as if a bug
+/// had struck in `fmi2SetupExperiment`: for the test of the panic hook
+/// (tests/fmi_panic_quiet.rs), which must see it in the logger and not on stderr. Not exported
+/// to C.
+///
+/// # Safety
+/// As for [`call`].
+#[doc(hidden)]
+pub unsafe fn panic_inside_for_tests(c: fmi2Component) -> fmi2Status {
+    // SAFETY: the caller's contract.
+    unsafe { call(c, Func::SetupExperiment, |_| panic!("a bug inside the library (test of the panic hook)")) }
 }
 
 /// Whether `n` elements of `T` fit in a slice (`n * size_of::<T>() <= isize::MAX`).
@@ -366,6 +430,7 @@ pub(crate) unsafe fn instantiate(
     functions: *const fmi2CallbackFunctions,
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
+    install_quiet_hook();
     // SAFETY: NULL or a valid callback table by the contract (fmi2CallbackFunctions is Copy).
     let Some(cb) = (unsafe { functions.as_ref() }).copied() else {
         return std::ptr::null_mut();
@@ -422,6 +487,7 @@ pub(crate) struct Instantiate3 {
 /// `required` `n_required` value references, the callbacks callable with `env` until
 /// fmi3FreeInstance.
 pub(crate) unsafe fn instantiate3(a: Instantiate3) -> fmi2Component {
+    install_quiet_hook();
     // SAFETY: NULL or NUL-terminated by the contract.
     let name = unsafe { text(a.name) }.unwrap_or_default();
     // SAFETY: the callback and its environment stay valid until fmi3FreeInstance (contract).
