@@ -10,16 +10,24 @@
 //! src/fmi/bushing.rs (an exhaustive `match` over `Var` and a const check per row): adding
 //! a variable touches the XML and that table only.
 //!
+//! The FMI 3.0 modelDescription is generated from the same parsed data by [`fmi3::generate`]
+//! (build/fmi3.rs) into `$OUT_DIR/modelDescription-fmi3.xml` (`vars::MODEL_DESCRIPTION_FMI3`,
+//! the `model-description --fmi 3` command, the FMI 3 archive of scripts/build-fmu): the two
+//! descriptions cannot drift apart.
+//!
 //! Steps (one function each): [`parse`] the XML into [`Description`]; [`check_root`] (FMI
 //! version, GUID, model identifier, capabilities, log categories); [`check_variables`]
 //! (kinds, identifiers), each start value by [`start_value`]; [`check_model_structure`];
-//! [`generate`] the Rust source.
+//! [`generate`] the Rust source; [`fmi3::generate`] the FMI 3.0 XML.
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt::Write as _;
 use std::path::PathBuf;
+
+#[path = "build/fmi3.rs"]
+mod fmi3;
 
 const XML: &str = "modelDescription/modelDescription.xml";
 const MODEL_IDENTIFIER: &str = "FractionalIsolator";
@@ -65,6 +73,29 @@ struct Variable {
     base_type: String,
     start: Option<String>,
     declared_type: Option<String>,
+    /// all attributes of the ScalarVariable element (for the FMI 3 description)
+    sv_attrs: Attrs,
+    /// all attributes of its type element (unit, min, max, start, ...)
+    type_attrs: Attrs,
+}
+
+/// One Unknown of ModelStructure/Outputs or InitialUnknowns.
+#[derive(Debug, Clone)]
+struct Unknown {
+    /// ModelVariables index (1-based)
+    index: usize,
+    /// `dependencies` (ModelVariables indices); None: the attribute is absent (depends on all)
+    dependencies: Option<Vec<usize>>,
+    /// `dependenciesKind`, as written
+    kinds: Option<String>,
+}
+
+/// One Unit of UnitDefinitions.
+#[derive(Debug, Clone, Default)]
+struct Unit {
+    name: String,
+    base_unit: Option<Attrs>,
+    display_units: Vec<Attrs>,
 }
 
 /// What the parser collects from modelDescription.xml.
@@ -74,10 +105,15 @@ struct Description {
     cosim: Option<Attrs>,
     default_exp: Attrs,
     categories: Vec<String>,
+    /// the description of each of `categories`
+    category_descriptions: Vec<Option<String>>,
+    units: Vec<Unit>,
+    /// names of the TypeDefinitions' SimpleTypes, in declaration order
+    simple_types: Vec<String>,
     vars: Vec<Variable>,
     enum_items: BTreeMap<String, Vec<(String, i64)>>,
-    outputs: Vec<usize>,
-    initial_unknowns: Vec<usize>,
+    outputs: Vec<Unknown>,
+    initial_unknowns: Vec<Unknown>,
     /// name of the SimpleType being read (for its Enumeration items)
     current_type: Option<String>,
 }
@@ -111,6 +147,7 @@ fn attrs(e: &BytesStart) -> Attrs {
 fn main() {
     println!("cargo:rerun-if-changed={XML}");
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=build/fmi3.rs");
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
     let text = std::fs::read_to_string(manifest.join(XML)).unwrap_or_else(|e| fail(format!("cannot read: {e}")));
     let d = parse(&text);
@@ -118,8 +155,12 @@ fn main() {
     let (gen_vars, idents, out_idx) = check_variables(&d);
     check_model_structure(&d, &out_idx);
     let g = generate(&d, &root, &gen_vars, &idents);
-    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("model_description.rs");
-    std::fs::write(&out, g).unwrap_or_else(|e| fail(format!("cannot write {}: {e}", out.display())));
+    let xml3 = fmi3::generate(&d);
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    for (name, text) in [("model_description.rs", g), ("modelDescription-fmi3.xml", xml3)] {
+        let out = out_dir.join(name);
+        std::fs::write(&out, text).unwrap_or_else(|e| fail(format!("cannot write {}: {e}", out.display())));
+    }
 }
 
 /// Reads the XML into a [`Description`] (elements are recognized by their parent).
@@ -162,16 +203,22 @@ impl Description {
             }
             ("fmiModelDescription", "DefaultExperiment") => self.default_exp = a,
             ("LogCategories", "Category") => self.category(&a),
-            ("TypeDefinitions", "SimpleType") => self.current_type = a.get("name").cloned(),
+            ("UnitDefinitions", "Unit") => {
+                let name = a.get("name").cloned().unwrap_or_else(|| fail("UnitDefinitions: a Unit without name".into()));
+                self.units.push(Unit { name, ..Unit::default() })
+            }
+            ("Unit", "BaseUnit") => self.units.last_mut().unwrap().base_unit = Some(a),
+            ("Unit", "DisplayUnit") => self.units.last_mut().unwrap().display_units.push(a),
+            ("TypeDefinitions", "SimpleType") => {
+                self.current_type = a.get("name").cloned();
+                self.simple_types.push(a.get("name").cloned().unwrap_or_default());
+            }
             ("Enumeration", "Item") => self.enum_item(&a),
             ("ModelVariables", "ScalarVariable") => self.variable(&a),
             ("ScalarVariable", t @ ("Real" | "Integer" | "Boolean" | "String" | "Enumeration")) => self.type_element(t, &a),
             ("Outputs", "Unknown") | ("InitialUnknowns", "Unknown") => {
-                let idx: usize = a
-                    .get("index")
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or_else(|| fail(format!("ModelStructure/{parent}: Unknown without a valid index")));
-                if parent == "Outputs" { self.outputs.push(idx) } else { self.initial_unknowns.push(idx) }
+                let u = unknown(parent, &a);
+                if parent == "Outputs" { self.outputs.push(u) } else { self.initial_unknowns.push(u) }
             }
             _ => {}
         }
@@ -186,6 +233,7 @@ impl Description {
             fail(format!("log category {n} contains '%'"));
         }
         self.categories.push(n);
+        self.category_descriptions.push(a.get("description").cloned());
     }
 
     fn enum_item(&mut self, a: &Attrs) {
@@ -217,6 +265,8 @@ impl Description {
             base_type: String::new(),
             start: None,
             declared_type: None,
+            sv_attrs: a.clone(),
+            type_attrs: Attrs::new(),
         });
     }
 
@@ -229,7 +279,22 @@ impl Description {
         v.base_type = t.to_string();
         v.start = a.get("start").cloned();
         v.declared_type = a.get("declaredType").cloned();
+        v.type_attrs = a.clone();
     }
+}
+
+/// An Unknown of ModelStructure/`parent`: its index, dependencies and dependenciesKind.
+fn unknown(parent: &str, a: &Attrs) -> Unknown {
+    let index: usize = a
+        .get("index")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| fail(format!("ModelStructure/{parent}: Unknown without a valid index")));
+    let dependencies = a.get("dependencies").map(|s| {
+        s.split_whitespace()
+            .map(|x| x.parse().unwrap_or_else(|_| fail(format!("ModelStructure/{parent}: Unknown {index}: dependency {x:?} is not an index"))))
+            .collect()
+    });
+    Unknown { index, dependencies, kinds: a.get("dependenciesKind").cloned() }
 }
 
 /// FMI version, GUID, model name and identifier, capabilities, used log categories.
@@ -374,12 +439,12 @@ fn start_value(v: &Variable, ty: &str, caus: &str, enum_items: &BTreeMap<String,
 fn check_model_structure(d: &Description, out_idx: &[usize]) {
     let mut out_idx = out_idx.to_vec();
     out_idx.sort();
-    let mut o = d.outputs.clone();
+    let mut o: Vec<usize> = d.outputs.iter().map(|u| u.index).collect();
     o.sort();
     if o != out_idx {
         fail(format!("ModelStructure/Outputs lists indices {o:?}, but the outputs are at {out_idx:?}"));
     }
-    let mut iu = d.initial_unknowns.clone();
+    let mut iu: Vec<usize> = d.initial_unknowns.iter().map(|u| u.index).collect();
     iu.sort();
     if iu != out_idx {
         fail(format!("ModelStructure/InitialUnknowns lists {iu:?}, expected the outputs {out_idx:?}"));
