@@ -23,11 +23,11 @@ use super::state::{Api, State};
 use super::state3::Func3;
 use super::types::fmi2Status::{self, fmi2OK};
 use super::types3::*;
-use super::vars::{input_of_vr, output_of_vr};
+use super::vars::{input_of_vr, output_of_vr, TIME_VR};
 use libc::size_t;
 
-/// The value reference of the independent variable `time` (FMI 3.0 only).
-pub const TIME_VR: u32 = 0;
+
+
 
 /// `nValues` must equal the number of value references (every variable is a scalar).
 fn scalars(n_vr: usize, n_values: usize) -> FmiResult<()> {

@@ -13,7 +13,7 @@ output (plus output derivatives, the Jacobian and a hash of the serialized state
 equal the linux64 binary's, line for line.
 - darwin64 is NOT run (nothing here runs Mach-O): both slices, the exports, the minimum macOS
   and the libraries it links are read from the file.
-Every binary: exactly the 34 FMI 2.0 co-simulation functions exported, stripped, only system
+Every binary: exactly the 34 FMI 2.0 and the 75 FMI 3.0 functions exported, stripped, only system
 libraries. A tool that is missing fails the test naming the Debian package; nothing skips.
 """
 import os
@@ -49,6 +49,11 @@ ALL34 = {
     "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
 }
 assert len(ALL34) == 34
+# the FMI 3.0 functions, as fmi3Functions.h of the standard declares them (vendored headers)
+ALL75 = set(re.findall(r"#define (fmi3\w+)\s+fmi3FullName\(", (pathlib.Path(__file__).resolve().parents[2]
+            / "vendor/reference-fmus/include/fmi3Functions.h").read_text()))
+assert len(ALL75) == 75
+EXPORTS = ALL34 | ALL75
 GLIBC_LEVEL = (2, 17)
 # shared libraries every glibc Linux system has (glibc itself; libgcc_s is not allowed)
 ELF_SYSTEM = {"libc.so.6", "libm.so.6", "libdl.so.2", "libpthread.so.0", "librt.so.1",
@@ -286,7 +291,7 @@ def test_elf_binaries(archive, platform):
     header = out(["readelf", "-h", so])
     assert ("AArch64" if platform == "aarch64-linux" else "X86-64") in header, header
     exports = elf_exports(so)
-    assert exports == ALL34, f"exports beyond / missing from the 34: {sorted(exports ^ ALL34)[:20]}"
+    assert exports == EXPORTS, f"exports beyond / missing from the 34 + 75: {sorted(exports ^ EXPORTS)[:20]}"
     sections = out(["readelf", "-S", "-W", so])
     assert ".symtab" not in sections and ".debug_" not in sections, "not stripped"
     needed = set(re.findall(r"\(NEEDED\)\s+Shared library: \[([^\]]+)\]", out(["readelf", "-d", so])))
@@ -304,7 +309,7 @@ def test_win64_dll(archive):
     machine, nsyms, sections = pe_header(dll)
     assert machine == 0x8664, hex(machine)
     exports, imports = pe_exports_imports(dll)
-    assert exports == ALL34, f"exports beyond / missing from the 34: {sorted(exports ^ ALL34)[:20]}"
+    assert exports == EXPORTS, f"exports beyond / missing from the 34 + 75: {sorted(exports ^ EXPORTS)[:20]}"
     assert nsyms == 0 and not any(s.startswith((".debug", "/")) for s in sections), f"not stripped: {nsyms} COFF symbols, {sections}"
     assert imports <= PE_SYSTEM, f"imports non-system DLLs: {sorted(imports - PE_SYSTEM)}"
     size = dll.stat().st_size
@@ -321,12 +326,12 @@ def test_darwin64_dylib_not_run_but_checked(archive):
     assert sorted(archs) == ["arm64", "x86_64"], archs
     for arch in archs:
         exports = {s[1:] if s.startswith("_") else s for s in macho_symbols(lib, arch, "--extern-only", "--defined-only")}
-        assert ALL34 <= exports, f"{arch}: missing exports {sorted(ALL34 - exports)}"
+        assert EXPORTS <= exports, f"{arch}: missing exports {sorted(EXPORTS - exports)}"
         # KNOWN GAP (README, "Platforms"): zig's Mach-O linker has no exported-symbols list, so
         # besides the 34 the dylib exports the two symbols every linker defines (the Mach-O
         # header, the DSO handle) and compiler-rt's two availability checks that std defines
         # (#[no_mangle]); no Rust symbol (-Zdefault-visibility=hidden). Anything else fails.
-        assert exports - ALL34 <= DARWIN_EXTRA, f"{arch}: exports beyond the 34: {sorted(exports - ALL34 - DARWIN_EXTRA)[:20]}"
+        assert exports - EXPORTS <= DARWIN_EXTRA, f"{arch}: exports beyond the 34 + 75: {sorted(exports - EXPORTS - DARWIN_EXTRA)[:20]}"
         defined = macho_symbols(lib, arch, "--defined-only")
         assert len(defined) == len(exports), f"{arch}: not stripped ({len(defined)} defined symbols, {len(exports)} exported)"
         lc = macho_load_commands(lib, arch)
@@ -342,7 +347,7 @@ def test_darwin64_dylib_not_run_but_checked(archive):
         assert libs, f"{arch}: no LC_LOAD_DYLIB"
         assert all(l.startswith(("/usr/lib/", "/System/Library/")) for l in libs), f"{arch}: non-system libraries {libs}"
         assert "__DWARF" not in lc and "__debug_" not in lc, f"{arch}: debug sections"
-        report(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, the 34 fmi2 exports + {sorted(exports - ALL34)} (not run)")
+        report(f"darwin64 {arch}: minimum macOS {minos}, links {libs}, the 34 fmi2 + 75 fmi3 exports + {sorted(exports - EXPORTS)} (not run)")
     size = lib.stat().st_size
     report(f"darwin64: {size} bytes (universal)")
     assert size < MAX_SIZE["darwin64"]
