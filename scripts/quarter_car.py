@@ -64,7 +64,7 @@ OUTPUT_ORDER = 1
 # FMU's default 1, or irrelevant because the master sends input derivatives)
 DEFAULT_TABLE = [("zoh_late", 0), ("zoh_late", 1), ("zoh_late", 2), ("zoh", 0), ("zoh", 1), ("derivatives", None),
                  ("output_derivatives", None), ("implicit", None), ("libcosim", 0), ("libcosim", None),
-                 ("ecos", 0), ("ecos", None)]
+                 ("ecos", 0), ("ecos", None), ("fmi3_output_derivatives", None), ("fmi3_implicit", None)]
 FIGURE_MASTERS = [("zoh_late", 0), ("zoh_late", 1), ("zoh", 0), ("derivatives", None), ("output_derivatives", None),
                   ("implicit", None)]
 
@@ -312,6 +312,112 @@ def run_master(fmu_path, master, H, t_end=T_END, extrapolation=None, unzipdir=No
                 do_steps=do_steps / max(n, 1), wall=wall, stable=stable)
 
 
+# ---- the same masters through FMI 3.0 (the archive next to the FMI 2.0 one), inputs by
+# intermediate update
+
+MASTERS3 = ["fmi3_output_derivatives", "fmi3_implicit"]
+
+
+def fmi3_archive(fmu_path):
+    """FractionalIsolator-fmi3.fmu beside the FMI 2.0 archive `fmu_path`."""
+    return os.path.join(os.path.dirname(os.path.abspath(fmu_path)), "FractionalIsolator-fmi3.fmu")
+
+
+def _bodies_trajectory(fine, z, n_fine, k, F, dF=(0.0, 0.0), d2F=(0.0, 0.0)):
+    """The bodies over one communication step of k fine steps (the FMU's max_step) with the
+    force polynomial F + dF t + d2F t^2 / 2: their states at the k fine nodes (exact, as
+    Bodies.step over the whole step)."""
+    w = np.concatenate([z, fine.aug(n_fine, F, dF, d2F)])
+    out = []
+    for _ in range(k):
+        w = fine.Phi @ w
+        out.append(w[:4].copy())
+    return out
+
+
+def run_master3(fmu_path, master, H, t_end=T_END, h_inner=1e-5, extrapolation=None):
+    """The quarter car through the FMI 3.0 archive with intermediate update: the bushing asks
+    for the sleeve displacements at each internal node (h_inner = max_step) and gets the
+    bodies' exact trajectory there. `fmi3_output_derivatives`: the bodies move under the
+    bushing's forces continued along their output derivatives (explicit); `fmi3_implicit`:
+    predictor, directional derivative, corrector, as `implicit` (two doSteps per step)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    path3 = fmi3_archive(fmu_path)
+    md = read_model_description(path3)
+    vr = _vrs(md)
+    unz = extract(path3)
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bushing")
+    xs, Fs = [vr["x1"], vr["x2"]], [vr["F1"], vr["F2"]]
+    step = {"t": 0.0, "x": None}   # the trajectory the callback hands out: x(t) for t in (t_n, t_n + H]
+
+    def intermediate_update(env, t_u, set_requested, *rest):
+        if set_requested:
+            fmu.setFloat64(xs, list(step["x"](t_u)))
+
+    fmu.instantiate(intermediateUpdate=intermediate_update)
+    if extrapolation is not None:
+        fmu.setInt32([vr["input_extrapolation"]], [int(extrapolation)])
+    fmu.enterInitializationMode(startTime=0.0, stopTime=t_end)
+    fmu.exitInitializationMode()
+    bodies, fine = Bodies(H), Bodies(h_inner)
+    k = int(round(H / h_inner))
+    n_steps = int(round(t_end / H))
+    z = np.zeros(4)
+    F_out, x_out = np.zeros((n_steps + 1, 2)), np.zeros((n_steps + 1, 2))
+    do_steps, F_prev, stable = 0, None, True
+    t0 = time.perf_counter()
+    for n in range(n_steps + 1):
+        x = np.array([z[0], z[2]])
+        fmu.setFloat64(xs, list(x))
+        F = np.array(fmu.getFloat64(Fs))
+        F_out[n], x_out[n] = F, x
+        if not np.all(np.isfinite(F)) or np.abs(F).max() > 1e9:
+            stable = False
+            F_out[n:], x_out[n:] = np.nan, np.nan
+            break
+        if n == n_steps:
+            break
+        t = n * H
+        if master == "fmi3_output_derivatives":
+            d1 = fmu.getOutputDerivatives(Fs, [1, 1])
+            traj = _bodies_trajectory(fine, z, n * k, k, F, d1)
+            step["x"] = lambda t_u, t=t, traj=traj: (lambda j: (traj[j][0], traj[j][2]))(int(round((t_u - t) / h_inner)) - 1)
+            fmu.doStep(t, H)
+            do_steps += 1
+            z = traj[-1]
+        elif master == "fmi3_implicit":
+            state = fmu.getFMUState()
+            slope = (0.0, 0.0) if F_prev is None else tuple((F - F_prev) / H)
+            zp = bodies.step(z, n, F, slope)
+            xp = np.array([zp[0], zp[2]])
+            step["x"] = lambda t_u, t=t, xp=xp, x=x: x + (xp - x) * (t_u - t) / H
+            fmu.doStep(t, H)
+            Fp = np.array(fmu.getFloat64(Fs))
+            J = np.array([fmu.getDirectionalDerivative(Fs, xs, [1.0, 0.0]),
+                          fmu.getDirectionalDerivative(Fs, xs, [0.0, 1.0])]).T
+            a, G = bodies.step_linear_forces(z, n, F)
+            C = np.zeros((2, 4))
+            C[0, 0] = C[1, 2] = 1
+            z1 = np.linalg.solve(np.eye(4) - G @ J @ C, a + G @ (Fp - J @ xp))
+            fmu.setFMUState(state)
+            fmu.freeFMUState(state)
+            x1 = np.array([z1[0], z1[2]])
+            step["x"] = lambda t_u, t=t, x1=x1, x=x: x + (x1 - x) * (t_u - t) / H
+            fmu.doStep(t, H)
+            do_steps += 2
+            F_prev, z = F, z1
+        else:
+            raise ValueError(f"unknown FMI 3 master {master!r}: one of {MASTERS3}")
+    wall = time.perf_counter() - t0
+    fmu.terminate()
+    fmu.freeInstance()
+    t_out = np.arange(n_steps + 1) * H
+    return dict(t=t_out, F1=F_out[:, 0], F2=F_out[:, 1], x1=x_out[:, 0], x2=x_out[:, 1],
+                do_steps=do_steps / max(n, 1), wall=wall, stable=stable)
+
+
 def error_vs_reference(run, ref):
     """(error, stable): max |F - F_ref| / max |F_ref| over F1, F2 at the communication points
     (inf if the run blew up), and whether the coupling is stable. The run is cut into ten
@@ -351,6 +457,8 @@ def table(fmu_path, steps=STEPS, t_end=T_END, masters=None, ref=None, bodies_fmu
         for H in steps:
             if m in ENGINES:
                 r = ENGINES[m](fmu_path, bodies_fmu, H, t_end, extrapolation=ex)
+            elif m in MASTERS3:
+                r = run_master3(fmu_path, m, H, t_end, extrapolation=ex)
             else:
                 r = run_master(fmu_path, m, H, t_end, extrapolation=ex, unzipdir=unz, md=md)
             err, stable = error_vs_reference(r, ref)

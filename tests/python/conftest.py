@@ -22,6 +22,22 @@ def fmu_path():
 
 
 @pytest.fixture(scope="session")
+def fmu3_path(fmu_path):
+    """The FMI 3.0 archive scripts/build-fmu writes next to the FMI 2.0 one."""
+    p = pathlib.Path(fmu_path).parent / "FractionalIsolator-fmi3.fmu"
+    if not p.exists():
+        pytest.fail(f"{p} not found: scripts/build-fmu writes it next to {fmu_path}")
+    return str(p)
+
+
+@pytest.fixture(scope="session")
+def unzipped3(fmu3_path, tmp_path_factory):
+    from fmpy import extract
+
+    return extract(fmu3_path, str(tmp_path_factory.mktemp("fmu3")))
+
+
+@pytest.fixture(scope="session")
 def unzipped(fmu_path, tmp_path_factory):
     from fmpy import extract
 

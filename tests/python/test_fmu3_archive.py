@@ -29,14 +29,6 @@ TYPES = {"Real": "Float64", "Integer": "Int32"}
 
 
 @pytest.fixture(scope="module")
-def fmu3_path(fmu_path):
-    p = pathlib.Path(fmu_path).parent / "FractionalIsolator-fmi3.fmu"
-    if not p.exists():
-        pytest.fail(f"{p} not found: scripts/build-fmu writes it next to {fmu_path}")
-    return str(p)
-
-
-@pytest.fixture(scope="module")
 def descriptions(fmu_path, fmu3_path):
     return read_model_description(fmu_path), read_model_description(fmu3_path)
 

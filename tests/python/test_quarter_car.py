@@ -69,6 +69,30 @@ def test_master_against_the_monolithic_reference(fmu_path, unzipped_fmu, ref, ke
         assert r["do_steps"] == (2 if master == "implicit" else 1)
 
 
+# the FMI 3.0 archive with intermediate update (the bushing gets the bodies' trajectory at
+# every internal node): measured 2026-12-22
+MEASURED3 = {
+    ("fmi3_output_derivatives", 2e-4): 2.82e-3,
+    ("fmi3_output_derivatives", 1e-4): 7.06e-4,
+    ("fmi3_implicit", 2e-4): 9.65e-4,
+    ("fmi3_implicit", 1e-4): 2.68e-4,
+}
+
+
+@pytest.mark.parametrize("key", list(MEASURED3), ids=lambda k: f"{k[0]}-{k[1]:g}")
+def test_fmi3_master_against_the_monolithic_reference(fmu_path, fmu3_path, ref, key):
+    master, H = key
+    r = qc.run_master3(fmu_path, master, H, T)
+    err, stable = qc.error_vs_reference(r, ref)
+    print(f"\n{master} H={H:g}: error {err:.3e}, stable {stable}, {r['do_steps']:.0f} doSteps per step, {r['wall']:.2f} s")
+    assert stable
+    assert err <= 3 * MEASURED3[key]
+    assert r["do_steps"] == (2 if master == "fmi3_implicit" else 1)
+    if master == "fmi3_implicit":
+        # the same coupling as the FMI 2.0 implicit master (the chord = its input derivative)
+        assert err == pytest.approx(MEASURED[("implicit", None, H)], rel=0.02)
+
+
 def test_implicit_master_is_second_order(fmu_path, unzipped_fmu, ref):
     e = [qc.error_vs_reference(qc.run_master(fmu_path, "implicit", H, T, unzipdir=unzipped_fmu), ref)[0]
          for H in (2e-4, 1e-4)]
