@@ -39,7 +39,7 @@ pub struct Instance {
     pub logger: Logger,
     pub model: Model,
     /// FMI 3: the importer's intermediate-update callback and what it may do in it
-    pub intermediate: Option<super::intermediate::Callback>,
+    pub intermediate: Option<super::callback3::Callback>,
 }
 
 /// Defines an exported FMI function whose whole body runs inside [`guard`].
@@ -516,7 +516,7 @@ pub(crate) unsafe fn instantiate3(a: Instantiate3) -> fmi2Component {
     if let Some(vr) = required.iter().find(|&&vr| super::vars::input_of_vr(vr).is_none() && super::vars::output_of_vr(vr).is_none()) {
         return reject(format!("requiredIntermediateVariables: value reference {vr} is not an input or output (intermediateUpdate = true)"));
     }
-    let intermediate = a.intermediate.map(|f| super::intermediate::Callback {
+    let intermediate = a.intermediate.map(|f| super::callback3::Callback {
         f,
         env: a.env,
         set_requested: false,
@@ -594,7 +594,7 @@ pub(crate) unsafe fn free_snapshot(s: fmi2FMUstate) {
 
 impl Instance {
     /// A new instance on the heap, as the importer's handle.
-    pub(crate) fn boxed(api: Api, logger: Logger, intermediate: Option<super::intermediate::Callback>) -> fmi2Component {
+    pub(crate) fn boxed(api: Api, logger: Logger, intermediate: Option<super::callback3::Callback>) -> fmi2Component {
         let inst = Box::new(Instance { magic: INSTANCE_MAGIC, api, logger, model: Model::default(), intermediate });
         Box::into_raw(inst) as fmi2Component
     }

@@ -36,6 +36,7 @@
 pub mod instance;
 pub mod access;
 pub mod bushing;
+pub mod callback3;
 pub mod cosim;
 pub mod error;
 pub mod exports;
