@@ -64,6 +64,9 @@ pub fn get_reals<M: ModelVariables>(m: &M, vrs: &[u32], out: &mut [f64]) -> FmiR
         return Ok(());
     }
     let o = m.output_values();
+    if !o.iter().all(|v| v.is_finite()) {
+        return Err(non_finite_outputs(m.inputs(), &o));
+    }
     for (slot, &vr) in out.iter_mut().zip(vrs) {
         *slot = match output_of_vr(vr) {
             Some(j) => o[j],
@@ -75,11 +78,24 @@ pub fn get_reals<M: ModelVariables>(m: &M, vrs: &[u32], out: &mut [f64]) -> FmiR
 
 /// [`get_reals`] for any value references: all looked up first (an unknown one is an
 /// error, nothing written), the outputs computed once if any is asked for.
+/// The error of outputs that are not finite (inputs set beyond what the bushing's forces can
+/// represent, e.g. 1e308 m): no fmi2OK / fmi3OK with a non-finite value (issue 25).
+#[cold]
+#[inline(never)]
+fn non_finite_outputs(x: &[f64; N_INPUTS], o: &[f64; N_OUTPUTS]) -> FmiError {
+    FmiError::arg(format!(
+        "the outputs {OUTPUT_NAMES:?} = {o:?} are not finite for the inputs {INPUT_NAMES:?} = {x:?}: set inputs whose forces stay below the largest double (the next step refuses such inputs)"
+    ))
+}
+
 #[cold]
 #[inline(never)]
 fn get_reals_general<M: ModelVariables>(m: &M, vrs: &[u32], out: &mut [f64]) -> FmiResult<()> {
     let infos = lookup(vrs, BaseType::Real)?;
     let o = if infos.iter().any(|i| i.causality == Causality::Output) { Some(m.output_values()) } else { None };
+    if let Some(o) = o.filter(|o| !o.iter().all(|v| v.is_finite())) {
+        return Err(non_finite_outputs(m.inputs(), &o));
+    }
     for (slot, info) in out.iter_mut().zip(infos.iter()) {
         *slot = match (info.var.output(), o) {
             (Some(j), Some(o)) => o[j],

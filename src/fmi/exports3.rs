@@ -312,14 +312,14 @@ ffi_fn! {
 }
 
 ffi_fn! {
-    fn fmi3GetClock(c: fmi3Instance, vr: *const fmi3ValueReference, n: size_t, _v: *mut fmi3Clock) -> fmi3Status in GetClock |_| {
-        no_variables("Clock", arg_slice!(vr, n, "valueReferences")?)
+    fn fmi3GetClock(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: size_t, _v: *mut fmi3Clock) -> fmi3Status in GetClock |_| {
+        unsupported("fmi3GetClock: no clocks (and no Event Mode, where clocks are read)")
     }
 }
 
 ffi_fn! {
-    fn fmi3SetClock(c: fmi3Instance, vr: *const fmi3ValueReference, n: size_t, _v: *const fmi3Clock) -> fmi3Status in SetClock |_| {
-        no_variables("Clock", arg_slice!(vr, n, "valueReferences")?)
+    fn fmi3SetClock(c: fmi3Instance, _vr: *const fmi3ValueReference, _n: size_t, _v: *const fmi3Clock) -> fmi3Status in SetClock |_| {
+        unsupported("fmi3SetClock: no clocks (and no Event Mode, where clocks are set)")
     }
 }
 
@@ -475,7 +475,8 @@ refused! {
 }
 
 ffi_fn! {
-    /// Co-simulation: no continuous states are exposed.
+    /// Co-simulation: no continuous states are exposed (FMI 3.0 allows the query in
+    /// Instantiated only).
     fn fmi3GetNumberOfContinuousStates(c: fmi3Instance, n: *mut size_t) -> fmi3Status in GetNumberOfContinuousStates |_| {
         *arg_mut!(n, "nContinuousStates")? = 0;
         Ok(fmi2OK)

@@ -14,8 +14,7 @@
 //! In Intermediate Update Mode (the FMU's callback from within fmi3DoStep, section 4.2.2)
 //! only fmi3Get{VariableType} and fmi3GetOutputDerivatives (when the FMU allowed getting),
 //! fmi3Set{VariableType} of inputs (when it requested them), the variable-dependency
-//! queries and the logging switch are allowed; the per-call conditions are checked by
-//! `exports3.rs`.
+//! queries are allowed; the per-call conditions are checked by `exports3.rs`.
 
 use super::state::{Api, Function, State, State::*};
 
@@ -68,7 +67,7 @@ macro_rules! funcs3 {
 
 funcs3! {
     GetVersion = u16::MAX,
-    SetDebugLogging = LIVE,
+    SetDebugLogging = SETTABLE,
     InstantiateModelExchange = mask(&[StartAndEnd]),
     InstantiateCoSimulation = mask(&[StartAndEnd]),
     InstantiateScheduledExecution = mask(&[StartAndEnd]),
@@ -136,8 +135,8 @@ funcs3! {
     GetEventIndicators = UNSUPPORTED,
     GetContinuousStates = UNSUPPORTED,
     GetNominalsOfContinuousStates = UNSUPPORTED,
-    GetNumberOfEventIndicators = LIVE,
-    GetNumberOfContinuousStates = LIVE,
+    GetNumberOfEventIndicators = mask(&[Instantiated]),
+    GetNumberOfContinuousStates = mask(&[Instantiated]),
     EnterStepMode = UNSUPPORTED,
     GetOutputDerivatives = mask(&[StepComplete, IntermediateUpdate, Terminated, Error]),
     DoStep = mask(&[StepComplete]),
