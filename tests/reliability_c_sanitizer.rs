@@ -51,7 +51,11 @@ fn require(tool: &str, package: &str) {
 }
 
 fn compile(out: &Path, extra: &[&str]) -> Result<(), String> {
-    let src = manifest().join("tests/c/lifecycle.c");
+    compile_src("tests/c/lifecycle.c", out, extra)
+}
+
+fn compile_src(src: &str, out: &Path, extra: &[&str]) -> Result<(), String> {
+    let src = manifest().join(src);
     let include = manifest().join("vendor/reference-fmus/include"); // the standard's fmi2 headers
     let o = Command::new("gcc")
         .args(["-g", "-O1", "-Wall", "-Wextra", "-Werror", "-std=c11", "-ffp-contract=off"])
@@ -139,4 +143,31 @@ fn c_lifecycle_under_address_and_undefined_behaviour_sanitizers() {
     assert!(stdout.contains("lifecycle: OK"), "{stdout}");
     assert!(!stderr.contains("ERROR: AddressSanitizer") && !stderr.contains("runtime error:"), "{stderr}");
     eprintln!("ASan+LSan+UBSan: {}", stdout.lines().last().unwrap_or(""));
+}
+
+/// tests/c/lifecycle3.c: the FMI 3.0 lifecycle (instantiation with logger and an
+/// intermediate-update callback that sets the inputs, steps with and without callbacks,
+/// FMU states, error paths, reset) under valgrind memcheck: no error, no leak.
+#[test]
+fn c_fmi3_lifecycle_under_valgrind_has_no_error_and_no_leak() {
+    require("gcc", "gcc (or build-essential)");
+    require("valgrind", "valgrind");
+    let so = cdylib();
+    let bin = out_dir().join("lifecycle3");
+    compile_src("tests/c/lifecycle3.c", &bin, &[]).unwrap();
+    let o = Command::new("valgrind")
+        .args(["--error-exitcode=1", "--leak-check=full", "--errors-for-leak-kinds=definite", "--track-origins=yes"])
+        .arg(&bin)
+        .arg(&so)
+        .arg(GUID)
+        .output()
+        .expect("run valgrind");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let summary: Vec<&str> = stderr.lines().filter(|l| l.contains("ERROR SUMMARY") || l.contains("definitely lost") || l.contains("All heap blocks") || l.contains("total heap usage")).collect();
+    eprintln!("valgrind on lifecycle3:\n{}\n{}", stdout.lines().filter(|l| l.starts_with("lifecycle3")).collect::<Vec<_>>().join("\n"), summary.join("\n"));
+    assert!(o.status.success(), "valgrind / lifecycle3 failed ({}):\n{stdout}\n{stderr}", o.status);
+    assert!(stdout.contains("lifecycle3: OK"), "{stdout}");
+    assert!(stderr.contains("ERROR SUMMARY: 0 errors"), "{stderr}");
+    assert!(stderr.contains("All heap blocks were freed") || stderr.contains("definitely lost: 0 bytes"), "{stderr}");
 }
