@@ -10,6 +10,7 @@ mod fmi3_util;
 mod fmi_util;
 use fmi3_util::*;
 use fmi_util::Fmu;
+use fractional_isolator::fmi::vars::TIME_VR;
 use fractional_isolator::fmi::exports::*;
 use fractional_isolator::fmi::exports3::*;
 use fractional_isolator::fmi::types::fmi2Status::{fmi2Error, fmi2OK};

@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 use fractional_isolator::fmi::exports3::*;
+use fractional_isolator::fmi::vars::TIME_VR;
 use fractional_isolator::fmi::state::State;
 pub use fractional_isolator::fmi::types3::fmi3Status::{self, *};
 use fractional_isolator::fmi::types3::*;
