@@ -10,6 +10,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod analysis;
+pub mod diffusive;
 pub mod elementary;
 pub mod error;
 pub mod fmi;
