@@ -724,10 +724,22 @@ impl Ctx {
         let out_null = n > 0 && self.r.chance(0.05);
         let mut out = vec![0.0f64; n];
         let valid = refs_ok && !out_null;
-        let e = if valid { Expect::Ok(fmi2Status::fmi2OK, shadow) } else { Expect::ArgError };
+        // valid arguments: fmi2OK, or (since the issue "Nothing unbounded", point 5: no fmi2OK
+        // with a non-finite value) fmi2Error when the inputs set make the forces overflow
+        let e = if valid { Expect::Either(fmi2Status::fmi2OK, shadow) } else { Expect::ArgError };
         let vp = vrs.as_ref().map_or(null(), |v| v.as_ptr());
         let op = if out_null { null_mut() } else { out.as_mut_ptr() };
-        self.exec(k, Func::GetReal, e, format!("vrs {vrs:?}"), || unsafe { fmi2GetReal(c, vp, n, op) });
+        let nlog = self.slots[k].log.lock().unwrap().len();
+        let st = self.exec(k, Func::GetReal, e, format!("vrs {vrs:?}"), || unsafe { fmi2GetReal(c, vp, n, op) });
+        if valid && func_allowed(Func::GetReal, shadow) && st == fmi2Status::fmi2Error {
+            let log = self.slots[k].log.lock().unwrap()[nlog..].to_vec();
+            if !log.iter().any(|m| m.2.contains("are not finite for the inputs")) {
+                self.fail(format!("fmi2GetReal with valid arguments gave fmi2Error for another reason: {log:?}"));
+            }
+        }
+        if st == fmi2Status::fmi2OK && out.iter().any(|v| !v.is_finite()) {
+            self.fail(format!("fmi2GetReal gave fmi2OK with a non-finite value: {out:?}"));
+        }
     }
 
     fn integers(&mut self, k: usize) {
