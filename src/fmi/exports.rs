@@ -10,7 +10,7 @@
 
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
-use super::instance::{self, free_snapshot, new_snapshot};
+use super::instance;
 use super::error::FmiError;
 use super::snapshot;
 use super::state::{Func, State};
@@ -171,56 +171,41 @@ ffi_fn! {
 
 /// Boolean and String access: the FMU has no such variables, so any value reference is unknown.
 fn no_variables(ty: &str, vrs: &[u32]) -> Result<fmi2Status, FmiError> {
-    match vrs.first() {
-        None => Ok(fmi2OK),
-        Some(vr) => Err(FmiError::arg(format!("unknown value reference {vr} for type {ty}: the FMU has no {ty} variables"))),
-    }
+    super::lookup::no_variables(ty, vrs).map(|()| fmi2OK)
 }
 
 ffi_fn! {
     fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in GetFMUstate |i| {
-        let s = arg_mut!(s, "FMUstate pointer")?;
-        if s.is_null() {
-            *s = new_snapshot(i.model.clone(), i.api);
-        } else {
-            i.own(arg_state!(*s)?)?.model.clone_from(&i.model); // reuse, as FMI 2.0 allows (and its buffers)
-        }
+        i.save_state(arg_mut!(s, "FMUstate pointer")?)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
     fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status in SetFMUstate |i| {
-        let snap = i.own(arg_state!(s)?)?;
-        i.restore(&snap.model);
+        i.set_state(s)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
-    fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in FreeFMUstate |_| {
-        let s = arg_mut!(s, "FMUstate pointer")?;
-        if !s.is_null() {
-            arg_state!(*s)?;
-            // SAFETY: checked by arg_state! just above; the importer's pointer is cleared.
-            unsafe { free_snapshot(*s) };
-            *s = std::ptr::null_mut();
-        }
+    fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status in FreeFMUstate |i| {
+        i.free_state(arg_mut!(s, "FMUstate pointer")?)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
-    fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut size_t) -> fmi2Status in SerializedFMUstateSize |_| {
+    fn fmi2SerializedFMUstateSize(c: fmi2Component, s: fmi2FMUstate, size: *mut size_t) -> fmi2Status in SerializedFMUstateSize |i| {
         let size = arg_mut!(size, "size")?;
-        *size = snapshot::serialized_size(&arg_state!(s)?.model).map_err(FmiError::arg)?;
+        *size = snapshot::serialized_size(&i.own(arg_state!(s)?)?.model).map_err(FmiError::arg)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
-    fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: size_t) -> fmi2Status in SerializeFMUstate |_| {
-        let b = instance::Instance::bytes_of(&arg_state!(s)?.model, super::state::Api::Fmi2)?;
+    fn fmi2SerializeFMUstate(c: fmi2Component, s: fmi2FMUstate, bytes: *mut fmi2Byte, size: size_t) -> fmi2Status in SerializeFMUstate |i| {
+        let b = i.state_bytes(s)?;
         if size < b.len() {
             return Err(FmiError::arg(format!("buffer of {size} bytes is too small: the state needs {}", b.len())));
         }
@@ -231,13 +216,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi2DeSerializeFMUstate(c: fmi2Component, bytes: *const fmi2Byte, size: size_t, s: *mut fmi2FMUstate) -> fmi2Status in DeSerializeFMUstate |i| {
-        let s = arg_mut!(s, "FMUstate pointer")?;
-        let m = snapshot::from_bytes(arg_slice!(bytes as *const u8, size, "serializedState")?).map_err(FmiError::arg)?;
-        if s.is_null() {
-            *s = new_snapshot(m, i.api);
-        } else {
-            i.own(arg_state!(*s)?)?.model = m; // reuse a state of this FMU, like fmi2GetFMUstate
-        }
+        i.load_state(arg_slice!(bytes as *const u8, size, "serializedState")?, arg_mut!(s, "FMUstate pointer")?)?;
         Ok(fmi2OK)
     }
 }

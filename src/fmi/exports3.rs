@@ -16,10 +16,10 @@
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 use super::error::{FmiError, FmiResult};
-use super::instance::{self, free_snapshot, new_snapshot, Instance, Instantiate3};
+use super::instance::{self, Instance, Instantiate3};
 use super::intermediate::{self, StepReport};
 use super::snapshot;
-use super::state::{Api, State};
+use super::state::State;
 use super::state3::Func3;
 use super::types::fmi2Status::{self, fmi2OK};
 use super::types3::*;
@@ -66,10 +66,7 @@ fn check_intermediate(i: &Instance, vrs: &[u32], set: bool) -> FmiResult<()> {
 
 /// A type of which the FMU has no variables: any value reference is unknown.
 fn no_variables(ty: &str, vrs: &[u32]) -> FmiResult<fmi2Status> {
-    match vrs.first() {
-        None => Ok(fmi2OK),
-        Some(vr) => Err(FmiError::arg(format!("unknown value reference {vr} for type {ty}: the FMU has no {ty} variables"))),
-    }
+    super::lookup::no_variables(ty, vrs).map(|()| fmi2OK)
 }
 
 /// The refusal of a function this FMU does not support.
@@ -340,33 +337,21 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi3GetFMUState(c: fmi3Instance, s: *mut fmi3FMUState) -> fmi3Status in GetFMUState |i| {
-        let s = arg_mut!(s, "FMUState pointer")?;
-        if s.is_null() {
-            *s = new_snapshot(i.model.clone(), Api::Fmi3);
-        } else {
-            i.own(arg_state!(*s)?)?.model.clone_from(&i.model); // reuse it and its buffers
-        }
+        i.save_state(arg_mut!(s, "FMUState pointer")?)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
     fn fmi3SetFMUState(c: fmi3Instance, s: fmi3FMUState) -> fmi3Status in SetFMUState |i| {
-        let snap = i.own(arg_state!(s)?)?;
-        i.restore(&snap.model);
+        i.set_state(s)?;
         Ok(fmi2OK)
     }
 }
 
 ffi_fn! {
     fn fmi3FreeFMUState(c: fmi3Instance, s: *mut fmi3FMUState) -> fmi3Status in FreeFMUState |i| {
-        let s = arg_mut!(s, "FMUState pointer")?;
-        if !s.is_null() {
-            i.own(arg_state!(*s)?)?;
-            // SAFETY: checked by arg_state! just above; the importer's pointer is cleared.
-            unsafe { free_snapshot(*s) };
-            *s = std::ptr::null_mut();
-        }
+        i.free_state(arg_mut!(s, "FMUState pointer")?)?;
         Ok(fmi2OK)
     }
 }
@@ -381,7 +366,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi3SerializeFMUState(c: fmi3Instance, s: fmi3FMUState, bytes: *mut fmi3Byte, size: size_t) -> fmi3Status in SerializeFMUState |i| {
-        let b = Instance::bytes_of(&i.own(arg_state!(s)?)?.model, Api::Fmi3)?;
+        let b = i.state_bytes(s)?;
         if size < b.len() {
             return Err(FmiError::arg(format!("buffer of {size} bytes is too small: the state needs {}", b.len())));
         }
@@ -392,13 +377,7 @@ ffi_fn! {
 
 ffi_fn! {
     fn fmi3DeserializeFMUState(c: fmi3Instance, bytes: *const fmi3Byte, size: size_t, s: *mut fmi3FMUState) -> fmi3Status in DeserializeFMUState |i| {
-        let s = arg_mut!(s, "FMUState pointer")?;
-        let m = snapshot::from_bytes_for(arg_slice!(bytes, size, "serializedState")?, Api::Fmi3).map_err(FmiError::arg)?;
-        if s.is_null() {
-            *s = new_snapshot(m, Api::Fmi3);
-        } else {
-            i.own(arg_state!(*s)?)?.model = m;
-        }
+        i.load_state(arg_slice!(bytes, size, "serializedState")?, arg_mut!(s, "FMUState pointer")?)?;
         Ok(fmi2OK)
     }
 }

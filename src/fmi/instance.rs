@@ -639,6 +639,55 @@ impl Instance {
         snapshot::to_bytes_for(m, api).map_err(FmiError::arg)
     }
 
+    // The six FMU-state functions of both APIs (fmi2GetFMUstate .. / fmi3GetFMUState ..):
+    // `slot` / `s` are the importer's state handles, checked by `arg_state!`.
+
+    /// Get(FMU)State: a new state in `*slot`, or this one copied into the state there (its
+    /// buffers reused, as both standards allow).
+    pub fn save_state(&self, slot: &mut fmi2FMUstate) -> FmiResult<()> {
+        if slot.is_null() {
+            *slot = new_snapshot(self.model.clone(), self.api);
+        } else {
+            self.own(arg_state!(*slot)?)?.model.clone_from(&self.model);
+        }
+        Ok(())
+    }
+
+    /// Set(FMU)State.
+    pub fn set_state(&mut self, s: fmi2FMUstate) -> FmiResult<()> {
+        let snap = self.own(arg_state!(s)?)?;
+        self.restore(&snap.model);
+        Ok(())
+    }
+
+    /// Free(FMU)State: frees the state in `*slot` (if any) and clears the handle.
+    pub fn free_state(&self, slot: &mut fmi2FMUstate) -> FmiResult<()> {
+        if !slot.is_null() {
+            self.own(arg_state!(*slot)?)?;
+            // SAFETY: checked by arg_state! just above; the importer's handle is cleared.
+            unsafe { free_snapshot(*slot) };
+            *slot = std::ptr::null_mut();
+        }
+        Ok(())
+    }
+
+    /// SerializedFMUState(Size): the serialized bytes of the state `s` (in this API's format).
+    pub fn state_bytes(&self, s: fmi2FMUstate) -> FmiResult<Vec<u8>> {
+        Self::bytes_of(&self.own(arg_state!(s)?)?.model, self.api)
+    }
+
+    /// DeSerializeFMUState: `bytes` (this API's format, checked) into a new state in `*slot`
+    /// or into the state there.
+    pub fn load_state(&self, bytes: &[u8], slot: &mut fmi2FMUstate) -> FmiResult<()> {
+        let m = snapshot::from_bytes_for(bytes, self.api).map_err(FmiError::arg)?;
+        if slot.is_null() {
+            *slot = new_snapshot(m, self.api);
+        } else {
+            self.own(arg_state!(*slot)?)?.model = m;
+        }
+        Ok(())
+    }
+
     /// A snapshot of this instance's API (an FMI 2 state is refused by an FMI 3 instance and
     /// the reverse).
     pub fn own<'a>(&self, snap: &'a mut Snapshot) -> FmiResult<&'a mut Snapshot> {

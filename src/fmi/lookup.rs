@@ -73,3 +73,12 @@ pub fn check_settable(info: &VarInfo, state: State) -> FmiResult<()> {
         Causality::Input => Ok(()),
     }
 }
+
+/// Get/Set of a type of which the FMU has no variables: nothing for no value reference, an
+/// error naming the first one otherwise.
+pub fn no_variables(ty: &str, vrs: &[u32]) -> FmiResult<()> {
+    match vrs.first() {
+        None => Ok(()),
+        Some(vr) => Err(FmiError::arg(format!("unknown value reference {vr} for type {ty}: the FMU has no {ty} variables"))),
+    }
+}

@@ -57,7 +57,8 @@ impl fmt::Display for State {
 
 use State::*;
 
-const fn mask(states: &[State]) -> u16 {
+/// The bitmask of `states` (also the FMI 3 table's, `state3.rs`).
+pub(super) const fn mask(states: &[State]) -> u16 {
     let mut m = 0;
     let mut i = 0;
     while i < states.len() {

@@ -16,17 +16,7 @@
 //! fmi3Set{VariableType} of inputs (when it requested them), the variable-dependency
 //! queries are allowed; the per-call conditions are checked by `exports3.rs`.
 
-use super::state::{Api, Function, State, State::*};
-
-const fn mask(states: &[State]) -> u16 {
-    let mut m = 0;
-    let mut i = 0;
-    while i < states.len() {
-        m |= states[i].bit();
-        i += 1;
-    }
-    m
-}
+use super::state::{mask, Api, Function, State, State::*};
 
 /// The states an FMI 3 co-simulation instance can be in.
 pub const STATES: [State; 7] = [Instantiated, InitializationMode, StepComplete, IntermediateUpdate, Terminated, Error, Fatal];
